@@ -1,0 +1,26 @@
+"""lowthrust_core: optimal many-revolution low-thrust transfers (Petukhov 2019), no ROS.
+
+Conventions, stated once:
+
+- Interface units: SI, with km and degrees where a key says so (`perigee_altitude_km`,
+  `inclination_deg`, `thrust_n`, `isp_s`, `time_of_flight_days`); every unit is in the name.
+  g0 = 9.80665 m/s^2.
+- Canonical units inside the solver: length DU = GEO radius (6371 + 35793 km), mu = 1,
+  mass = initial mass m0, time TU = sqrt(DU^3/mu). `units.CanonicalUnits` is the one place
+  where values are converted; `spec.TransferSpec.units` gives the instance of a transfer.
+- Elements: modified equinoctial (p, ex, ey, ix, iy, L) of Walker, Ireland, Owens (1985),
+  with the solver state (p, ex, ey, ix, iy, L_K), L_K = L - K, and the auxiliary longitude K
+  as independent variable (K0 = L0, Kf = K0 + 2 pi revolutions; see `dynamics`).
+- Frames: inertial frame of the elements (equator and equinox for Earth orbits); thrust in
+  the radial / transverse / normal frame of the osculating orbit. Pitch is measured in the
+  orbit plane from the transverse direction toward the radial one, yaw out of the plane.
+- Results are objects: `solver.solve` returns a `solution.Solution` with `converged`,
+  `status`, `message` and the numbers; a failed solve is a result, not an exception.
+  Invalid input raises `spec.SpecError`, whose `field` names the offending key.
+"""
+
+from .solution import Solution
+from .solver import solve
+from .spec import load, parse, SpecError, TransferSpec
+
+__all__ = ['Solution', 'SpecError', 'TransferSpec', 'load', 'parse', 'solve']

@@ -1,0 +1,165 @@
+"""Predictor-corrector continuation of a square nonlinear system f(z, tau) = 0 from tau = 0 to 1.
+
+The system is any callable `system(z, tau) -> (f, df/dz, df/dtau)` with f(z0, 0) = 0 at the
+start z0 (method.md section 5). Each step predicts with the tangent
+dz/dtau = -(df/dz)^-1 df/dtau (least squares, so a rank-deficient start such as zero
+costates with the initial node at 0 is crossed: method.md pitfall 2) and corrects with
+Newton's method at the new tau. A step whose Newton iterations stop contracting is
+retried at half the size; steps grow after easy corrections.
+
+Non-convergence is a result, not an exception: `ContinuationResult.converged` is False and
+`message` says why (step below the minimum, time budget, cancellation, integration failure).
+"""
+
+from dataclasses import dataclass
+import time
+
+import numpy as np
+
+GROWTH = 2.0
+"""Step growth factor after a correction that took at most EASY_ITERATIONS iterations."""
+EASY_ITERATIONS = 2
+SHRINK = 0.5
+"""Step factor after a failed correction."""
+CONTRACTION = 0.5
+"""A Newton iteration must reduce the residual at least by this factor (after the first)."""
+
+
+class Cancelled(Exception):
+    """Raised inside `continue_to_one` when the cancellation hook says so."""
+
+
+@dataclass
+class ContinuationSettings:
+    """Numerical settings of the continuation (dimensionless)."""
+
+    initial_step: float = 0.25
+    min_step: float = 1e-4
+    corrector_tolerance: float = 1e-7
+    final_tolerance: float = 1e-10
+    max_newton_iterations: int = 8
+    time_budget_s: float = 600.0
+
+
+@dataclass
+class ContinuationResult:
+    """Outcome of a continuation: the unknowns reached and the reason it stopped."""
+
+    z: np.ndarray
+    tau: float
+    converged: bool
+    status: str
+    message: str
+    max_residual: float
+    jacobian: np.ndarray
+    steps: int
+    rejected_steps: int
+    evaluations: int
+
+
+class _Tracker:
+    """Counts system evaluations and enforces the time budget and the cancellation hook."""
+
+    def __init__(self, system, settings, cancel):
+        self.system = system
+        self.settings = settings
+        self.cancel = cancel
+        self.started = time.perf_counter()
+        self.evaluations = 0
+
+    def elapsed_s(self):
+        return time.perf_counter() - self.started
+
+    def __call__(self, z, tau):
+        if self.cancel is not None and self.cancel():
+            raise Cancelled()
+        if self.elapsed_s() > self.settings.time_budget_s:
+            raise TimeoutError(f'time budget of {self.settings.time_budget_s:g} s exhausted')
+        self.evaluations += 1
+        return self.system(z, tau)
+
+
+def newton(evaluate, z, tau, tolerance, max_iterations):
+    """Newton iterations on f(., tau) from z.
+
+    Returns (converged, z, f, J, f_tau, iterations). J and f_tau are those at the returned z.
+    Iterations stop when max|f| <= tolerance, when the residual stops contracting, or when
+    the system evaluation fails (non-finite values).
+    """
+    previous = np.inf
+    for iteration in range(max_iterations + 1):
+        f, jac, f_tau = evaluate(z, tau)
+        residual = np.max(np.abs(f)) if np.all(np.isfinite(f)) else np.inf
+        if residual <= tolerance:
+            return True, z, f, jac, f_tau, iteration
+        if not np.isfinite(residual) or residual > CONTRACTION * previous and iteration > 1:
+            break
+        if iteration == max_iterations or not np.all(np.isfinite(jac)):
+            break
+        previous = residual
+        z = z - np.linalg.lstsq(jac, f, rcond=None)[0]
+    return False, z, f, jac, f_tau, iteration
+
+
+def continue_to_one(system, z0, settings, progress=None, cancel=None):
+    """Follow f(z, tau) = 0 from (z0, tau = 0) to tau = 1.
+
+    Args:
+        system: callable (z, tau) -> (f, df/dz, df/dtau), numpy arrays.
+        z0: unknowns at tau = 0, where f(z0, 0) is zero (or is first corrected to zero).
+        settings: a ContinuationSettings.
+        progress: optional callable(tau, max_residual, step) called after every accepted step.
+        cancel: optional callable() -> bool; when it returns True the continuation stops.
+
+    Returns:
+        A ContinuationResult; `z` is the last converged point (at `tau`).
+
+    """
+    evaluate = _Tracker(system, settings, cancel)
+    z = np.asarray(z0, dtype=float)
+    tau, step, steps, rejected = 0.0, settings.initial_step, 0, 0
+    jac = np.full((len(z), len(z)), np.nan)
+    residual = np.inf
+
+    def result(converged, status, message):
+        return ContinuationResult(z, tau, converged, status, message, residual, jac, steps,
+                                  rejected, evaluate.evaluations)
+
+    try:
+        ok, z, f, jac, f_tau, _ = newton(evaluate, z, 0.0, settings.corrector_tolerance,
+                                         settings.max_newton_iterations)
+        residual = np.max(np.abs(f))
+        if not ok:
+            return result(False, 'start_failed',
+                          f'no solution at tau = 0 (residual {residual:.3e})')
+        while True:
+            target = min(1.0, tau + step)
+            tolerance = (settings.final_tolerance if target == 1.0
+                         else settings.corrector_tolerance)
+            tangent = -np.linalg.lstsq(jac, f_tau, rcond=None)[0]
+            z_guess = z + (target - tau) * tangent
+            ok, z_new, f_new, jac_new, f_tau_new, iterations = newton(
+                evaluate, z_guess, target, tolerance, settings.max_newton_iterations)
+            if not ok:
+                rejected += 1
+                step *= SHRINK
+                if step < settings.min_step:
+                    residual_new = np.max(np.abs(f_new))
+                    return result(False, 'stalled',
+                                  f'continuation stalled at tau = {tau:.6g}: step below '
+                                  f'{settings.min_step:g} (last residual {residual_new:.3e})')
+                continue
+            z, f, jac, f_tau, tau = z_new, f_new, jac_new, f_tau_new, target
+            residual = np.max(np.abs(f))
+            steps += 1
+            if progress is not None:
+                progress(tau, residual, steps)
+            if tau == 1.0:
+                return result(True, 'converged',
+                              f'converged in {steps} steps, {evaluate.evaluations} evaluations')
+            if iterations <= EASY_ITERATIONS:
+                step *= GROWTH
+    except Cancelled:
+        return result(False, 'cancelled', f'cancelled at tau = {tau:.6g}')
+    except TimeoutError as error:
+        return result(False, 'time_budget', f'{error} at tau = {tau:.6g}')

@@ -1,0 +1,106 @@
+"""Equations of motion in the auxiliary longitude K, as heyoka expressions.
+
+Canonical units (mu = 1). State x = (p, ex, ey, ix, iy, L_K), independent variable K,
+true longitude L = K + L_K. With the thrust acceleration a = (a_r, a_t, a_n) in the
+radial / transverse / normal frame (method.md section 1, derived from the Gauss
+equations of Walker, Ireland and Owens 1985):
+
+    dx/dK = p^2 / q^3 * M(x, L) a,      dt/dK = p^(3/2) / q^2,
+
+with q = 1 + ex cos L + ey sin L, xi = ix sin L - iy cos L, s2 = 1 + ix^2 + iy^2 and the
+rows of M over (a_r, a_t, a_n):
+
+    p:   (0,          2p,                   0)
+    ex:  (q sin L,    (q+1) cos L + ex,     -ey xi)
+    ey:  (-q cos L,   (q+1) sin L + ey,     ex xi)
+    ix:  (0,          0,                    s2 cos L / 2)
+    iy:  (0,          0,                    s2 sin L / 2)
+    L_K: (0,          0,                    xi)
+
+The costates lambda = (l_p, l_ex, l_ey, l_ix, l_iy, l_LK) enter through the primer-like
+vector A = M^T lambda. Canonical equations are obtained from a Hamiltonian by symbolic
+differentiation (`canonical_equations`), never by hand.
+"""
+
+import heyoka as hy
+
+STATE_NAMES = ('p', 'ex', 'ey', 'ix', 'iy', 'LK')
+COSTATE_NAMES = tuple('l_' + name for name in STATE_NAMES)
+
+
+def state_variables():
+    """Heyoka variables of the orbital state and of its costates (two tuples of six)."""
+    return hy.make_vars(*STATE_NAMES), hy.make_vars(*COSTATE_NAMES)
+
+
+def orbit_auxiliaries(x, K):
+    """Return (L, q, xi, s2) of the state x at auxiliary longitude K."""
+    p, ex, ey, ix, iy, LK = x
+    L = K + LK
+    cos_l, sin_l = hy.cos(L), hy.sin(L)
+    q = 1.0 + ex * cos_l + ey * sin_l
+    xi = ix * sin_l - iy * cos_l
+    s2 = 1.0 + ix ** 2 + iy ** 2
+    return L, q, xi, s2
+
+
+def primer_vector(x, lam, K):
+    """Return A = M^T lambda as (A_r, A_t, A_n), and q."""
+    p, ex, ey, ix, iy, LK = x
+    l_p, l_ex, l_ey, l_ix, l_iy, l_LK = lam
+    L, q, xi, s2 = orbit_auxiliaries(x, K)
+    cos_l, sin_l = hy.cos(L), hy.sin(L)
+    a_r = q * (sin_l * l_ex - cos_l * l_ey)
+    a_t = (2.0 * p * l_p + ((q + 1.0) * cos_l + ex) * l_ex
+           + ((q + 1.0) * sin_l + ey) * l_ey)
+    a_n = (xi * (-ey * l_ex + ex * l_ey + l_LK)
+           + 0.5 * s2 * (cos_l * l_ix + sin_l * l_iy))
+    return (a_r, a_t, a_n), q
+
+
+def state_rates(x, K, accel):
+    """Return dx/dK (six expressions) under the thrust acceleration accel = (a_r, a_t, a_n)."""
+    p, ex, ey, ix, iy, LK = x
+    a_r, a_t, a_n = accel
+    L, q, xi, s2 = orbit_auxiliaries(x, K)
+    cos_l, sin_l = hy.cos(L), hy.sin(L)
+    scale = p ** 2 / q ** 3
+    return [
+        scale * 2.0 * p * a_t,
+        scale * (q * sin_l * a_r + ((q + 1.0) * cos_l + ex) * a_t - ey * xi * a_n),
+        scale * (-q * cos_l * a_r + ((q + 1.0) * sin_l + ey) * a_t + ex * xi * a_n),
+        scale * 0.5 * s2 * cos_l * a_n,
+        scale * 0.5 * s2 * sin_l * a_n,
+        scale * xi * a_n,
+    ]
+
+
+def time_rate(x, K):
+    """Return dt/dK = p^(3/2) / q^2."""
+    _, q, _, _ = orbit_auxiliaries(x, K)
+    return x[0] ** 1.5 / q ** 2
+
+
+def power_limited_hamiltonian(x, lam, K, sigma):
+    """Hamiltonian of the power-limited problem, H1 = sigma k A.A, k = p^(5/2) / (2 q^4).
+
+    It is the maximum over a of lambda.dx/dK - (1/sigma) (1/2) a^2 dt/dK, reached at
+    a = sigma sqrt(p) / q A (`power_limited_acceleration`). sigma > 0 only scales the
+    costates (the solution is the same for every sigma): the solver takes sigma = T c so
+    that the costates have the scale of the constant-thrust problem (method.md, pitfall 3).
+    """
+    (a_r, a_t, a_n), q = primer_vector(x, lam, K)
+    return sigma * x[0] ** 2.5 / (2.0 * q ** 4) * (a_r ** 2 + a_t ** 2 + a_n ** 2)
+
+
+def power_limited_acceleration(x, lam, K, sigma):
+    """Optimal acceleration (a_r, a_t, a_n) = sigma sqrt(p) / q A of the power-limited problem."""
+    accel, q = primer_vector(x, lam, K)
+    factor = sigma * hy.sqrt(x[0]) / q
+    return tuple(factor * component for component in accel)
+
+
+def canonical_equations(hamiltonian, x, lam):
+    """Return [(x_i, dH/dlambda_i)] + [(lambda_i, -dH/dx_i)] as heyoka ODE pairs."""
+    return ([(xi, hy.diff(hamiltonian, li)) for xi, li in zip(x, lam)]
+            + [(li, -hy.diff(hamiltonian, xi)) for xi, li in zip(x, lam)])

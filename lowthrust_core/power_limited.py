@@ -1,0 +1,129 @@
+"""The power-limited (energy-optimal, "OM") problem: shooting function and extremals.
+
+Minimise J1 = 1/2 integral a^2 dt over the fixed angular range K0 -> Kf (method.md
+section 3). The unknowns are the initial costates lambda0 (canonical, scaled by 1/sigma,
+see `dynamics.power_limited_hamiltonian`); the terminal conditions are the five target
+elements and L_K(Kf) = 0. Coplanar transfers (both orbits equatorial) keep ix = iy = L_K = 0
+with l_ix = l_iy = l_LK = 0, and solve for (l_p, l_ex, l_ey) on (p, ex, ey) only.
+"""
+
+import math
+
+import numpy as np
+
+from . import integrators
+from .integrators import check_outcome, reset
+
+STEPS_PER_REVOLUTION_LIMIT = 2000
+"""Integrator step budget per revolution; a propagation needing more is a failure."""
+
+
+def costate_scale(spec):
+    """sigma = T c in canonical units when thrust and Isp are known, else 1."""
+    craft, units = spec.spacecraft, spec.units
+    if craft.thrust_n is None or craft.isp_s is None:
+        return 1.0
+    return craft.thrust_n / units.force_n * units.exhaust_velocity(craft.isp_s)
+
+
+class Geometry:
+    """Boundary data of a transfer in canonical units: x0, xf (with L_K = 0), K0, Kf."""
+
+    def __init__(self, spec):
+        mee0 = spec.initial_orbit.mee(spec.units.length_m / 1e3)
+        meef = spec.target_orbit.mee(spec.units.length_m / 1e3)
+        self.k0 = float(mee0[5])
+        self.kf = self.k0 + 2.0 * math.pi * spec.revolutions
+        self.x0 = np.concatenate([mee0[:5], [0.0]])
+        self.xf = np.concatenate([meef[:5], [0.0]])
+        self.free = [0, 1, 2] if spec.coplanar else list(range(6))
+        self.max_steps = int(STEPS_PER_REVOLUTION_LIMIT * spec.revolutions) + 1000
+
+
+class PowerLimitedProblem:
+    """Shooting function of the power-limited problem for one TransferSpec."""
+
+    def __init__(self, spec):
+        self.spec = spec
+        self.geometry = Geometry(spec)
+        self.sigma = costate_scale(spec)
+        self.integrator = integrators.power_limited_variational(
+            spec.solver['integrator_tolerance'])
+
+    def full_costates(self, z):
+        """Six costates from the unknowns z (zeros where the problem is reduced)."""
+        lam = np.zeros(6)
+        lam[self.geometry.free] = z
+        return lam
+
+    def shoot(self, z):
+        """Terminal elements y(z) = x(Kf)[free] and the Jacobian dy/dz."""
+        g = self.geometry
+        lam0 = self.full_costates(z)
+        ta = reset(self.integrator, integrators.variational_initial_state(g.x0, lam0), g.k0,
+                   [self.sigma])
+        outcome = ta.propagate_until(g.kf, max_steps=g.max_steps)
+        check_outcome(outcome, 'power-limited propagation')
+        self.last_steps = outcome[3]
+        sensitivities = ta.state[12:12 + 36].reshape(6, 6)
+        return ta.state[:6][g.free].copy(), sensitivities[np.ix_(g.free, g.free)].copy()
+
+    def homotopy(self, z_start):
+        """The continuation system f(z, tau) = y(z) - [y~ + tau (y_f - y~)], y~ = y(z_start).
+
+        Returns the callable (z, tau) -> (f, df/dz, df/dtau) of `continuation`.
+        """
+        y_start, _ = self.shoot(z_start)
+        delta = self.geometry.xf[self.geometry.free] - y_start
+
+        def system(z, tau):
+            try:
+                y, jac = self.shoot(z)
+            except integrators.IntegrationError:
+                nan = np.full(len(z), np.nan)
+                return nan, np.full((len(z), len(z)), np.nan), -delta
+            return y - (y_start + tau * delta), jac, -delta
+        return system
+
+
+class PowerLimitedTrajectory:
+    """The extremal of given initial costates, sampled on request (canonical units)."""
+
+    def __init__(self, spec, costates, sigma):
+        self.spec = spec
+        self.geometry = Geometry(spec)
+        self.costates = np.asarray(costates, dtype=float)
+        self.sigma = sigma
+        self.power_w = spec.spacecraft.jet_power_w
+
+    def states(self, k):
+        """Extremal states (n, 14): x, lambda, t [TU], J1 [DU^2/TU^3], at longitudes k."""
+        g = self.geometry
+        ta = integrators.power_limited_extremal(self.spec.solver['integrator_tolerance'])
+        reset(ta, np.concatenate([g.x0, self.costates, [0.0, 0.0]]), g.k0, [self.sigma])
+        outcome = ta.propagate_grid(np.asarray(k, dtype=float), max_steps=g.max_steps)
+        check_outcome(outcome, 'power-limited extremal')
+        return outcome[-1]
+
+    def sample(self, k):
+        """Canonical histories at longitudes k: dict of states, t, accel, mass, throttle."""
+        states = self.states(k)
+        control = integrators.power_limited_control()
+        accel = control(states[:, :12].T.copy(), pars=np.full((1, len(k)), self.sigma),
+                        time=np.asarray(k, dtype=float)).T
+        magnitude = np.linalg.norm(accel, axis=1)
+        peak = magnitude.max()
+        return {
+            'k': np.asarray(k, dtype=float), 'mee_lk': states[:, :6], 'costates': states[:, 6:12],
+            't': states[:, 12], 'energy': states[:, 13], 'accel': accel,
+            'mass': self.mass(states[:, 13]),
+            'throttle': magnitude / peak if peak > 0.0 else np.zeros_like(magnitude),
+        }
+
+    def mass(self, energy):
+        """Mass [m0] after spending the canonical energy cost J1, 1/m = 1/m0 + J1/P."""
+        if self.power_w is None:
+            return np.full_like(energy, np.nan)
+        units = self.spec.units
+        j1_si = energy * units.energy_cost_m2_s3
+        return 1.0 / (1.0 + units.mass_kg * j1_si / self.power_w)

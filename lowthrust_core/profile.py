@@ -1,0 +1,92 @@
+"""Sampled transfer histories in SI units, built from canonical solver arrays in one place.
+
+A `Profile` holds one array per quantity, one entry per sample (uniform in K unless the
+caller chose other points). Frames: the radial/transverse/normal (RTN) frame of the
+osculating orbit for the thrust; the inertial frame of the elements for positions and
+velocities. Pitch is measured in the orbit plane from the transverse direction toward the
+radial one, yaw out of the plane (positive along the orbit normal).
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import elements
+
+COLUMNS = {
+    'time_s': 's', 'k_rad': 'rad', 'revolutions': '1',
+    'pitch_rad': 'rad', 'yaw_rad': 'rad', 'throttle': '1',
+    'acceleration_m_s2': 'm/s^2', 'mass_kg': 'kg',
+    'p_m': 'm', 'ex': '1', 'ey': '1', 'ix': '1', 'iy': '1', 'L_rad': 'rad',
+    'a_m': 'm', 'e': '1', 'i_rad': 'rad', 'raan_rad': 'rad', 'arg_perigee_rad': 'rad',
+    'perigee_radius_m': 'm', 'apogee_radius_m': 'm',
+}
+"""Scalar columns of a profile and their units."""
+
+
+@dataclass
+class Profile:
+    """Transfer history in SI; every attribute is an array over the samples.
+
+    Besides the scalar COLUMNS: `accel_rtn_m_s2` (n, 3) thrust acceleration in RTN,
+    `position_m` and `velocity_m_s` (n, 3) inertial Cartesian state.
+    """
+
+    columns: dict
+    accel_rtn_m_s2: np.ndarray
+    position_m: np.ndarray
+    velocity_m_s: np.ndarray
+
+    def __getattr__(self, name):
+        try:
+            return self.__dict__['columns'][name]
+        except KeyError:
+            raise AttributeError(name) from None
+
+    def __len__(self):
+        return len(self.columns['time_s'])
+
+
+def steering_angles(accel_rtn):
+    """Pitch and yaw [rad] of acceleration vectors (n, 3) in RTN; zero where a = 0."""
+    a_r, a_t, a_n = accel_rtn.T
+    pitch = np.arctan2(a_r, a_t)
+    yaw = np.arctan2(a_n, np.hypot(a_r, a_t))
+    return pitch, yaw
+
+
+def build(units, k, k0, mee_lk, t, accel_rtn, mass, throttle):
+    """Profile from canonical arrays.
+
+    Args:
+        units: the CanonicalUnits of the transfer.
+        k: auxiliary longitudes [rad], shape (n,); k0 the initial one.
+        mee_lk: (n, 6) canonical (p, ex, ey, ix, iy, L_K).
+        t: (n,) time since departure [TU].
+        accel_rtn: (n, 3) thrust acceleration [DU/TU^2].
+        mass: (n,) mass [m0].
+        throttle: (n,) thrust level in [0, 1].
+
+    """
+    p, ex, ey, ix, iy, lk = mee_lk.T
+    L = k + lk
+    a, e, i, raan, argp, _ = elements.mee_to_classical(p, ex, ey, ix, iy, L)
+    du = units.length_m
+    positions, velocities = [], []
+    for row, longitude in zip(mee_lk, L):
+        r, v = elements.mee_to_cartesian((*row[:5], longitude), 1.0)
+        positions.append(r)
+        velocities.append(v)
+    pitch, yaw = steering_angles(accel_rtn)
+    accel_si = accel_rtn * units.acceleration_m_s2
+    columns = {
+        'time_s': t * units.time_s, 'k_rad': k, 'revolutions': (k - k0) / (2.0 * np.pi),
+        'pitch_rad': pitch, 'yaw_rad': yaw, 'throttle': throttle,
+        'acceleration_m_s2': np.linalg.norm(accel_si, axis=1),
+        'mass_kg': mass * units.mass_kg,
+        'p_m': p * du, 'ex': ex, 'ey': ey, 'ix': ix, 'iy': iy, 'L_rad': L,
+        'a_m': a * du, 'e': e, 'i_rad': i, 'raan_rad': raan, 'arg_perigee_rad': argp,
+        'perigee_radius_m': a * (1.0 - e) * du, 'apogee_radius_m': a * (1.0 + e) * du,
+    }
+    return Profile(columns, accel_si, np.array(positions) * du,
+                   np.array(velocities) * units.velocity_m_s)

@@ -1,0 +1,94 @@
+"""Results of a solve: the costates, why it stopped, the summary and the sampled profiles."""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import profile as profile_module
+
+SUMMARY_STEP_DEG = 1.0
+"""Sampling step [deg of K] used to evaluate the summary's maxima and integrals."""
+
+
+@dataclass
+class Solution:
+    """Outcome of `solver.solve` for one TransferSpec.
+
+    Attributes:
+        spec: the TransferSpec solved.
+        converged: True when the boundary conditions hold to the residual tolerance at tau = 1.
+        status: 'converged', 'stalled', 'time_budget', 'cancelled', 'start_failed', ...
+        message: why the solve stopped, in words.
+        max_residual: largest terminal-condition error [canonical units] at `tau`.
+        tau: continuation parameter reached (1 when converged).
+        costates: initial costates (canonical, solver scaling), length 6 (7 with l_m).
+        trajectory: the extremal sampler of these costates (problem specific).
+        stats: counters and timings (steps, evaluations, integrator steps, wall time [s]).
+
+    """
+
+    spec: object
+    converged: bool
+    status: str
+    message: str
+    max_residual: float
+    tau: float
+    costates: np.ndarray
+    trajectory: object
+    stats: dict = field(default_factory=dict)
+
+    def longitudes(self, step_deg):
+        """Uniform grid of K [rad] from K0 to Kf with at most step_deg between samples."""
+        g = self.trajectory.geometry
+        count = max(2, int(np.ceil((g.kf - g.k0) / np.radians(step_deg))) + 1)
+        return np.linspace(g.k0, g.kf, count)
+
+    def profile(self, step_deg=5.0):
+        """The transfer history in SI, sampled uniformly in K every step_deg degrees."""
+        return self.profile_at(self.longitudes(step_deg))
+
+    def profile_at(self, k):
+        """The transfer history in SI at the auxiliary longitudes k [rad]."""
+        s = self.trajectory.sample(k)
+        return profile_module.build(self.spec.units, s['k'], self.trajectory.geometry.k0,
+                                    s['mee_lk'], s['t'], s['accel'], s['mass'], s['throttle'])
+
+    def profile_at_times(self, time_s):
+        """The transfer history in SI at times since departure time_s [s].
+
+        The longitudes of those times are found by inverting t(K) (monotonic) on a fine
+        grid, then refined by Newton steps with dt/dK from the sampled states.
+        """
+        time_s = np.asarray(time_s, dtype=float)
+        fine = self.profile(0.5)
+        k = np.interp(time_s, fine.time_s, fine.k_rad)
+        for _ in range(3):
+            current = self.profile_at(k)
+            rate = np.interp(k, fine.k_rad, np.gradient(fine.time_s, fine.k_rad))
+            k = k - (current.time_s - time_s) / rate
+        return self.profile_at(k)
+
+    def summary(self):
+        """The CLI JSON summary (SI units in the key names)."""
+        spec, units = self.spec, self.spec.units
+        fine = self.profile(SUMMARY_STEP_DEG)
+        samples = self.trajectory.sample(self.longitudes(SUMMARY_STEP_DEG))
+        final_mass = float(fine.mass_kg[-1])
+        has_mass = bool(np.isfinite(final_mass))
+        return {
+            'name': spec.name,
+            'problem': spec.problem,
+            'converged': bool(self.converged),
+            'status': self.status,
+            'message': self.message,
+            'max_residual': float(self.max_residual),
+            'tau': float(self.tau),
+            'revolutions': float(spec.revolutions),
+            'time_of_flight_days': float(fine.time_s[-1] / 86400.0),
+            'energy_cost_m2_s3': float(samples['energy'][-1] * units.energy_cost_m2_s3),
+            'max_acceleration_m_s2': float(np.max(fine.acceleration_m_s2)),
+            'final_mass_kg': final_mass if has_mass else None,
+            'propellant_kg': float(spec.spacecraft.mass_kg - final_mass) if has_mass else None,
+            'costates': [float(c) for c in self.costates],
+            **{key: self.stats[key] for key in sorted(self.stats)},
+        }

@@ -1,0 +1,315 @@
+"""Transfer specifications: the YAML schema shared by the CLI and the ROS node, validated.
+
+Schema (SI, km and degrees; every unit is in the key's name):
+
+    name: seed-om-20rev
+    problem: power_limited        # power_limited | fuel_optimal | min_time
+    revolutions: 20               # angular range dK / 2 pi (the final true longitude is fixed)
+    central_body: {mu_km3_s2: 398600.44, radius_km: 6371.0}
+    initial_orbit: {perigee_altitude_km: 10000, apogee_altitude_km: 60000,
+                    inclination_deg: 30, raan_deg: 0, arg_perigee_deg: 0,
+                    true_longitude_deg: 150}
+    target_orbit:  {perigee_altitude_km: 35793, apogee_altitude_km: 35793,
+                    inclination_deg: 0, raan_deg: 0, arg_perigee_deg: 0}
+    spacecraft: {mass_kg: 1000, thrust_n: 0.29, isp_s: 1800}   # power_w optional
+    solver: {}                    # optional, see SOLVER_DEFAULTS
+
+An orbit may instead give `semi_major_axis_km` and `eccentricity`. Every error is a
+`SpecError` whose `field` is the dotted path of the offending key.
+"""
+
+from dataclasses import dataclass, field, replace
+import math
+
+import numpy as np
+import yaml
+
+from . import elements
+from .units import CanonicalUnits, G0_M_S2
+
+PROBLEMS = ('power_limited', 'fuel_optimal', 'min_time')
+GEO_RADIUS_KM = 6371.0 + 35793.0
+"""The solver's length unit [km] (Petukhov 2019), whatever the request."""
+
+SOLVER_DEFAULTS = {
+    'integrator_tolerance': 1e-14,
+    'residual_tolerance': 1e-10,
+    'corrector_tolerance': 1e-7,
+    'initial_step': 0.25,
+    'min_step': 1e-4,
+    'max_newton_iterations': 8,
+    'time_budget_s': 600.0,
+}
+"""Numerical settings (dimensionless, canonical units; time_budget_s in wall-clock seconds)."""
+
+SOLVER_LIMITS = {
+    'integrator_tolerance': (1e-16, 1e-6),
+    'residual_tolerance': (1e-14, 1e-3),
+    'corrector_tolerance': (1e-14, 1e-2),
+    'initial_step': (1e-6, 1.0),
+    'min_step': (1e-12, 1.0),
+    'max_newton_iterations': (1, 100),
+    'time_budget_s': (0.1, 7 * 86400.0),
+}
+
+
+class SpecError(ValueError):
+    """An invalid transfer specification; `field` is the dotted key that is wrong."""
+
+    def __init__(self, field_name, reason):
+        super().__init__(f'{field_name}: {reason}')
+        self.field = field_name
+        self.reason = reason
+
+
+@dataclass(frozen=True)
+class Orbit:
+    """A Keplerian orbit: semi-major axis [km], eccentricity, angles [deg]."""
+
+    semi_major_axis_km: float
+    eccentricity: float
+    inclination_deg: float
+    raan_deg: float
+    arg_perigee_deg: float
+    true_longitude_deg: float = 0.0
+
+    def mee(self, length_unit_km):
+        """Modified equinoctial elements (p [length unit], ex, ey, ix, iy, L [rad])."""
+        raan, argp = math.radians(self.raan_deg), math.radians(self.arg_perigee_deg)
+        nu = math.radians(self.true_longitude_deg) - raan - argp
+        return elements.classical_to_mee(
+            self.semi_major_axis_km / length_unit_km, self.eccentricity,
+            math.radians(self.inclination_deg), raan, argp, nu)
+
+
+@dataclass(frozen=True)
+class Spacecraft:
+    """Initial mass [kg], thrust [N], specific impulse [s], jet power [W] (None if not given)."""
+
+    mass_kg: float
+    thrust_n: float = None
+    isp_s: float = None
+    power_w: float = None
+
+    @property
+    def exhaust_velocity_m_s(self):
+        """Exhaust velocity c = Isp g0 [m/s], None without an Isp."""
+        return None if self.isp_s is None else self.isp_s * G0_M_S2
+
+    @property
+    def jet_power_w(self):
+        """Jet power [W]: power_w if given, else T c / 2, else None."""
+        if self.power_w is not None:
+            return self.power_w
+        if self.thrust_n is not None and self.isp_s is not None:
+            return 0.5 * self.thrust_n * self.exhaust_velocity_m_s
+        return None
+
+
+@dataclass(frozen=True)
+class TransferSpec:
+    """A validated transfer request (see the module docstring for the schema)."""
+
+    name: str
+    problem: str
+    revolutions: float
+    mu_km3_s2: float
+    body_radius_km: float
+    initial_orbit: Orbit
+    target_orbit: Orbit
+    spacecraft: Spacecraft
+    solver: dict = field(default_factory=lambda: dict(SOLVER_DEFAULTS))
+
+    @property
+    def units(self):
+        """Canonical units of this transfer (length = GEO radius, mu = 1, mass = m0)."""
+        return CanonicalUnits(GEO_RADIUS_KM * 1e3, self.mu_km3_s2 * 1e9, self.spacecraft.mass_kg)
+
+    @property
+    def coplanar(self):
+        """True when both orbits are equatorial: the out-of-plane problem is trivial."""
+        return self.initial_orbit.inclination_deg == 0.0 == self.target_orbit.inclination_deg
+
+    def with_solver(self, **settings):
+        """A copy with some solver settings replaced (validated)."""
+        solver = dict(self.solver)
+        solver.update(settings)
+        return replace(self, solver=_solver_settings(solver, 'solver'))
+
+    def as_dict(self):
+        """The specification as a plain dict in the YAML schema (round-trips through parse)."""
+        def orbit(o, with_longitude):
+            d = {'semi_major_axis_km': o.semi_major_axis_km, 'eccentricity': o.eccentricity,
+                 'inclination_deg': o.inclination_deg, 'raan_deg': o.raan_deg,
+                 'arg_perigee_deg': o.arg_perigee_deg}
+            if with_longitude:
+                d['true_longitude_deg'] = o.true_longitude_deg
+            return d
+        craft = {k: v for k, v in vars(self.spacecraft).items() if v is not None}
+        return {'name': self.name, 'problem': self.problem, 'revolutions': self.revolutions,
+                'central_body': {'mu_km3_s2': self.mu_km3_s2, 'radius_km': self.body_radius_km},
+                'initial_orbit': orbit(self.initial_orbit, True),
+                'target_orbit': orbit(self.target_orbit, False),
+                'spacecraft': craft, 'solver': dict(self.solver)}
+
+
+def _number(value, name, low=None, high=None, low_open=False, high_open=False):
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+        raise SpecError(name, f'must be a number, got {value!r}')
+    value = float(value)
+    if not math.isfinite(value):
+        raise SpecError(name, f'must be finite, got {value!r}')
+    if low is not None and (value < low or (low_open and value == low)):
+        raise SpecError(name, f'must be {">" if low_open else ">="} {low:g}, got {value:g}')
+    if high is not None and (value > high or (high_open and value == high)):
+        raise SpecError(name, f'must be {"<" if high_open else "<="} {high:g}, got {value:g}')
+    return value
+
+
+def _section(data, name, allowed):
+    if not isinstance(data, dict):
+        raise SpecError(name, f'must be a mapping, got {type(data).__name__}')
+    for key in data:
+        if key not in allowed:
+            raise SpecError(f'{name}.{key}' if name else str(key),
+                            'unknown key (allowed: ' + ', '.join(allowed) + ')')
+    return data
+
+
+def _require(data, key, name):
+    if key not in data or data[key] is None:
+        raise SpecError(f'{name}.{key}', 'is required')
+    return data[key]
+
+
+ORBIT_KEYS = ('perigee_altitude_km', 'apogee_altitude_km', 'semi_major_axis_km',
+              'eccentricity', 'inclination_deg', 'raan_deg', 'arg_perigee_deg',
+              'true_longitude_deg')
+
+
+def _orbit(data, name, radius_km, with_longitude):
+    keys = ORBIT_KEYS if with_longitude else ORBIT_KEYS[:-1]
+    data = _section(data, name, keys)
+    by_apsides = 'perigee_altitude_km' in data or 'apogee_altitude_km' in data
+    by_axis = 'semi_major_axis_km' in data or 'eccentricity' in data
+    if by_apsides and by_axis:
+        raise SpecError(name, 'give either perigee/apogee altitudes or semi-major axis and '
+                              'eccentricity, not both')
+    if by_axis:
+        a = _number(_require(data, 'semi_major_axis_km', name), name + '.semi_major_axis_km',
+                    0.0, low_open=True)
+        e = _number(_require(data, 'eccentricity', name), name + '.eccentricity',
+                    0.0, 1.0, high_open=True)
+        if a * (1.0 - e) < radius_km:
+            raise SpecError(name + '.semi_major_axis_km',
+                            f'perigee radius {a * (1.0 - e):.6g} km is below the central '
+                            f'body radius {radius_km:g} km')
+    else:
+        hp = _number(_require(data, 'perigee_altitude_km', name), name + '.perigee_altitude_km',
+                     0.0)
+        ha = _number(_require(data, 'apogee_altitude_km', name), name + '.apogee_altitude_km',
+                     0.0)
+        if ha < hp:
+            raise SpecError(name + '.apogee_altitude_km',
+                            f'apogee altitude {ha:g} km is below the perigee altitude {hp:g} km')
+        rp, ra = hp + radius_km, ha + radius_km
+        a, e = 0.5 * (rp + ra), (ra - rp) / (ra + rp)
+    angles = {key: _number(data.get(key, 0.0), f'{name}.{key}')
+              for key in ('raan_deg', 'arg_perigee_deg')}
+    inclination = _number(data.get('inclination_deg', 0.0), name + '.inclination_deg',
+                          0.0, 180.0, high_open=True)
+    longitude = 0.0
+    if with_longitude:
+        longitude = _number(_require(data, 'true_longitude_deg', name),
+                            name + '.true_longitude_deg')
+    return Orbit(a, e, inclination, angles['raan_deg'], angles['arg_perigee_deg'], longitude)
+
+
+def _spacecraft(data, problem):
+    name = 'spacecraft'
+    data = _section(data, name, ('mass_kg', 'thrust_n', 'isp_s', 'power_w'))
+    mass = _number(_require(data, 'mass_kg', name), 'spacecraft.mass_kg', 0.0, low_open=True)
+    values = {}
+    for key in ('thrust_n', 'isp_s', 'power_w'):
+        if data.get(key) is None:
+            if problem != 'power_limited' and key != 'power_w':
+                raise SpecError(f'spacecraft.{key}', f'is required for problem {problem}')
+            values[key] = None
+        else:
+            values[key] = _number(data[key], f'spacecraft.{key}', 0.0, low_open=True)
+    return Spacecraft(mass, **values)
+
+
+def _solver_settings(data, name):
+    data = _section(data or {}, name, tuple(SOLVER_DEFAULTS))
+    settings = dict(SOLVER_DEFAULTS)
+    for key, value in data.items():
+        low, high = SOLVER_LIMITS[key]
+        number = _number(value, f'{name}.{key}', low, high)
+        if isinstance(SOLVER_DEFAULTS[key], int):
+            if number != int(number):
+                raise SpecError(f'{name}.{key}', f'must be a whole number, got {value!r}')
+            number = int(number)
+        settings[key] = number
+    if settings['min_step'] > settings['initial_step']:
+        raise SpecError(f'{name}.min_step', 'must not exceed solver.initial_step')
+    return settings
+
+
+TOP_KEYS = ('name', 'problem', 'revolutions', 'central_body', 'initial_orbit', 'target_orbit',
+            'spacecraft', 'solver')
+
+
+def parse(data):
+    """Validate a specification given as a dict in the YAML schema; return a TransferSpec."""
+    data = _section(data, '', TOP_KEYS)
+    name = data.get('name', 'transfer')
+    if not isinstance(name, str) or not name:
+        raise SpecError('name', f'must be a non-empty string, got {name!r}')
+    problem = data.get('problem')
+    if problem not in PROBLEMS:
+        raise SpecError('problem', f'must be one of {", ".join(PROBLEMS)}, got {problem!r}')
+    revolutions = _number(_require(data, 'revolutions', ''), 'revolutions', 0.0, 1e5,
+                          low_open=True)
+    body = _section(data.get('central_body') or {}, 'central_body', ('mu_km3_s2', 'radius_km'))
+    mu = _number(body.get('mu_km3_s2', 398600.44), 'central_body.mu_km3_s2', 0.0,
+                 low_open=True)
+    radius = _number(body.get('radius_km', 6371.0), 'central_body.radius_km', 0.0,
+                     low_open=True)
+    initial = _orbit(_require(data, 'initial_orbit', ''), 'initial_orbit', radius, True)
+    target = _orbit(_require(data, 'target_orbit', ''), 'target_orbit', radius, False)
+    spacecraft = _spacecraft(_require(data, 'spacecraft', ''), problem)
+    solver = _solver_settings(data.get('solver'), 'solver')
+    return TransferSpec(name, problem, revolutions, mu, radius, initial, target, spacecraft,
+                        solver)
+
+
+def set_path(data, dotted_key, value):
+    """Set data[a][b][c] = value for dotted_key 'a.b.c', creating mappings on the way."""
+    keys = dotted_key.split('.')
+    node = data
+    for key in keys[:-1]:
+        child = node.get(key)
+        if child is None:
+            child = node[key] = {}
+        if not isinstance(child, dict):
+            raise SpecError('.'.join(keys[:keys.index(key) + 1]), 'is not a mapping')
+        node = child
+    node[keys[-1]] = value
+
+
+def load(path, overrides=()):
+    """Read a YAML specification file, apply 'key.path=value' overrides, validate it."""
+    with open(path, encoding='utf-8') as stream:
+        try:
+            data = yaml.safe_load(stream)
+        except yaml.YAMLError as error:
+            raise SpecError('', f'{path} is not valid YAML: {error}') from None
+    if data is None:
+        data = {}
+    for override in overrides:
+        key, sep, text = override.partition('=')
+        if not sep or not key:
+            raise SpecError(override, "an override is written key.path=value")
+        set_path(data, key.strip(), yaml.safe_load(text))
+    return parse(data)
