@@ -1,4 +1,5 @@
-"""lowthrust_core: optimal many-revolution low-thrust transfers (Petukhov 2019), no ROS.
+"""
+lowthrust_core: optimal many-revolution low-thrust transfers (Petukhov 2019), no ROS.
 
 Conventions, stated once:
 

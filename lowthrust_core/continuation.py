@@ -1,4 +1,5 @@
-"""Predictor-corrector continuation of a square nonlinear system f(z, tau) = 0 from tau = 0 to 1.
+"""
+Predictor-corrector continuation of a square nonlinear system f(z, tau) = 0 from tau = 0 to 1.
 
 The system is any callable `system(z, tau) -> (f, df/dz, df/dtau)` with f(z0, 0) = 0 at the
 start z0 (method.md section 5). Each step predicts with the tangent
@@ -80,7 +81,8 @@ class _Tracker:
 
 
 def newton(evaluate, z, tau, tolerance, max_iterations):
-    """Newton iterations on f(., tau) from z.
+    """
+    Newton iterations on f(., tau) from z.
 
     Returns (converged, z, f, J, f_tau, iterations). J and f_tau are those at the returned z.
     Iterations stop when max|f| <= tolerance, when the residual stops contracting, or when
@@ -102,17 +104,16 @@ def newton(evaluate, z, tau, tolerance, max_iterations):
 
 
 def continue_to_one(system, z0, settings, progress=None, cancel=None):
-    """Follow f(z, tau) = 0 from (z0, tau = 0) to tau = 1.
+    """
+    Follow f(z, tau) = 0 from (z0, tau = 0) to tau = 1.
 
-    Args:
-        system: callable (z, tau) -> (f, df/dz, df/dtau), numpy arrays.
-        z0: unknowns at tau = 0, where f(z0, 0) is zero (or is first corrected to zero).
-        settings: a ContinuationSettings.
-        progress: optional callable(tau, max_residual, step) called after every accepted step.
-        cancel: optional callable() -> bool; when it returns True the continuation stops.
+    :param system: callable (z, tau) -> (f, df/dz, df/dtau), numpy arrays.
+    :param z0: unknowns at tau = 0, where f(z0, 0) is zero (or is first corrected to zero).
+    :param settings: a ContinuationSettings.
+    :param progress: optional callable(tau, max_residual, step) called after every accepted step.
+    :param cancel: optional callable() -> bool; when it returns True the continuation stops.
 
-    Returns:
-        A ContinuationResult; `z` is the last converged point (at `tau`).
+    :return: A ContinuationResult; `z` is the last converged point (at `tau`).
 
     """
     evaluate = _Tracker(system, settings, cancel)

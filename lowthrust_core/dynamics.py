@@ -1,4 +1,5 @@
-"""Equations of motion in the auxiliary longitude K, as heyoka expressions.
+"""
+Equations of motion in the auxiliary longitude K, as heyoka expressions.
 
 Canonical units (mu = 1). State x = (p, ex, ey, ix, iy, L_K), independent variable K,
 true longitude L = K + L_K. With the thrust acceleration a = (a_r, a_t, a_n) in the
@@ -82,7 +83,8 @@ def time_rate(x, K):
 
 
 def power_limited_hamiltonian(x, lam, K, sigma):
-    """Hamiltonian of the power-limited problem, H1 = sigma k A.A, k = p^(5/2) / (2 q^4).
+    """
+    Hamiltonian of the power-limited problem, H1 = sigma k A.A, k = p^(5/2) / (2 q^4).
 
     It is the maximum over a of lambda.dx/dK - (1/sigma) (1/2) a^2 dt/dK, reached at
     a = sigma sqrt(p) / q A (`power_limited_acceleration`). sigma > 0 only scales the

@@ -1,4 +1,5 @@
-"""Orbital element conversions: classical <-> modified equinoctial <-> Cartesian.
+"""
+Orbital element conversions: classical <-> modified equinoctial <-> Cartesian.
 
 All functions work in any consistent unit system (lengths in the unit of `p` or `a`, `mu`
 in length^3/time^2); angles are in radians. The modified equinoctial elements (Walker,
@@ -18,7 +19,7 @@ import numpy as np
 
 
 def classical_to_mee(a, e, i, raan, argp, nu):
-    """Modified equinoctial elements (p, ex, ey, ix, iy, L) from classical elements."""
+    """Convert classical elements to modified equinoctial (p, ex, ey, ix, iy, L)."""
     p = a * (1.0 - e ** 2)
     lon_peri = raan + argp
     t = np.tan(i / 2.0)
@@ -27,7 +28,8 @@ def classical_to_mee(a, e, i, raan, argp, nu):
 
 
 def mee_to_classical(p, ex, ey, ix, iy, L):
-    """Classical elements (a, e, i, raan, argp, nu) from modified equinoctial elements.
+    """
+    Classical elements (a, e, i, raan, argp, nu) from modified equinoctial elements.
 
     Where the node (i = 0) or the perigee (e = 0) is undefined, raan or argp is returned
     as 0 and the remaining angle carries the longitude. Angles are in [0, 2 pi).
@@ -43,7 +45,8 @@ def mee_to_classical(p, ex, ey, ix, iy, L):
 
 
 def equinoctial_frame(ix, iy):
-    """Unit vectors f, g (columns of a 3x2 array) spanning the orbit plane.
+    """
+    Return the unit vectors f, g spanning the orbit plane.
 
     f points to the direction of zero true longitude (L = 0), g to L = 90 deg.
     """
@@ -65,7 +68,8 @@ def mee_to_cartesian(mee, mu):
 
 
 def cartesian_to_mee(r, v, mu):
-    """Modified equinoctial elements (p, ex, ey, ix, iy, L) from inertial r, v.
+    """
+    Convert inertial r, v to modified equinoctial elements (p, ex, ey, ix, iy, L).
 
     L is returned in (-pi, pi]; callers that track revolutions unwrap it themselves.
     """

@@ -1,4 +1,5 @@
-"""Compiled heyoka integrators of the extremal systems, built once per process and reused.
+"""
+Compiled heyoka integrators of the extremal systems, built once per process and reused.
 
 Compiling an integrator costs about a second (method.md, pitfall 7), so each system is
 compiled once per (system, tolerance) and every request changes only the initial state, the
@@ -91,7 +92,7 @@ def reset(integrator, state, k0, pars):
 
 
 def variational_initial_state(x0, lam0):
-    """Initial state of a variational integrator: (x0, lam0, dx0/dlam0 = 0, dlam0/dlam0 = I)."""
+    """Return the variational initial state (x0, lam0, dx0/dlam0 = 0, dlam0/dlam0 = I)."""
     n = len(lam0)
     sensitivities = np.vstack([np.zeros((len(x0), n)), np.eye(n)])
     return np.concatenate([x0, lam0, sensitivities.ravel()])

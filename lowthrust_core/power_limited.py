@@ -1,4 +1,5 @@
-"""The power-limited (energy-optimal, "OM") problem: shooting function and extremals.
+"""
+The power-limited (energy-optimal, "OM") problem: shooting function and extremals.
 
 Minimise J1 = 1/2 integral a^2 dt over the fixed angular range K0 -> Kf (method.md
 section 3). The unknowns are the initial costates lambda0 (canonical, scaled by 1/sigma,
@@ -19,7 +20,7 @@ STEPS_PER_REVOLUTION_LIMIT = 2000
 
 
 def costate_scale(spec):
-    """sigma = T c in canonical units when thrust and Isp are known, else 1."""
+    """Return the costate scale sigma = T c (canonical) if thrust and Isp are known, else 1."""
     craft, units = spec.spacecraft, spec.units
     if craft.thrust_n is None or craft.isp_s is None:
         return 1.0
@@ -69,7 +70,8 @@ class PowerLimitedProblem:
         return ta.state[:6][g.free].copy(), sensitivities[np.ix_(g.free, g.free)].copy()
 
     def homotopy(self, z_start):
-        """The continuation system f(z, tau) = y(z) - [y~ + tau (y_f - y~)], y~ = y(z_start).
+        """
+        Build the continuation system f(z, tau) = y(z) - [y~ + tau (y_f - y~)], y~ = y(z_start).
 
         Returns the callable (z, tau) -> (f, df/dz, df/dtau) of `continuation`.
         """
@@ -97,7 +99,7 @@ class PowerLimitedTrajectory:
         self.power_w = spec.spacecraft.jet_power_w
 
     def states(self, k):
-        """Extremal states (n, 14): x, lambda, t [TU], J1 [DU^2/TU^3], at longitudes k."""
+        """Integrate the extremal to the longitudes k: rows x, lambda, t [TU], J1 [DU^2/TU^3]."""
         g = self.geometry
         ta = integrators.power_limited_extremal(self.spec.solver['integrator_tolerance'])
         reset(ta, np.concatenate([g.x0, self.costates, [0.0, 0.0]]), g.k0, [self.sigma])

@@ -1,4 +1,6 @@
-"""Sampled transfer histories in SI units, built from canonical solver arrays in one place.
+# noqa: A005 (the module name shadows the stdlib profiler)
+"""
+Sampled transfer histories in SI units, built from canonical solver arrays in one place.
 
 A `Profile` holds one array per quantity, one entry per sample (uniform in K unless the
 caller chose other points). Frames: the radial/transverse/normal (RTN) frame of the
@@ -26,7 +28,8 @@ COLUMNS = {
 
 @dataclass
 class Profile:
-    """Transfer history in SI; every attribute is an array over the samples.
+    """
+    Transfer history in SI; every attribute is an array over the samples.
 
     Besides the scalar COLUMNS: `accel_rtn_m_s2` (n, 3) thrust acceleration in RTN,
     `position_m` and `velocity_m_s` (n, 3) inertial Cartesian state.
@@ -56,16 +59,16 @@ def steering_angles(accel_rtn):
 
 
 def build(units, k, k0, mee_lk, t, accel_rtn, mass, throttle):
-    """Profile from canonical arrays.
+    """
+    Profile from canonical arrays.
 
-    Args:
-        units: the CanonicalUnits of the transfer.
-        k: auxiliary longitudes [rad], shape (n,); k0 the initial one.
-        mee_lk: (n, 6) canonical (p, ex, ey, ix, iy, L_K).
-        t: (n,) time since departure [TU].
-        accel_rtn: (n, 3) thrust acceleration [DU/TU^2].
-        mass: (n,) mass [m0].
-        throttle: (n,) thrust level in [0, 1].
+    :param units: the CanonicalUnits of the transfer.
+    :param k: auxiliary longitudes [rad], shape (n,); k0 the initial one.
+    :param mee_lk: (n, 6) canonical (p, ex, ey, ix, iy, L_K).
+    :param t: (n,) time since departure [TU].
+    :param accel_rtn: (n, 3) thrust acceleration [DU/TU^2].
+    :param mass: (n,) mass [m0].
+    :param throttle: (n,) thrust level in [0, 1].
 
     """
     p, ex, ey, ix, iy, lk = mee_lk.T

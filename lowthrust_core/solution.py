@@ -12,18 +12,18 @@ SUMMARY_STEP_DEG = 1.0
 
 @dataclass
 class Solution:
-    """Outcome of `solver.solve` for one TransferSpec.
+    """
+    Outcome of `solver.solve` for one TransferSpec.
 
-    Attributes:
-        spec: the TransferSpec solved.
-        converged: True when the boundary conditions hold to the residual tolerance at tau = 1.
-        status: 'converged', 'stalled', 'time_budget', 'cancelled', 'start_failed', ...
-        message: why the solve stopped, in words.
-        max_residual: largest terminal-condition error [canonical units] at `tau`.
-        tau: continuation parameter reached (1 when converged).
-        costates: initial costates (canonical, solver scaling), length 6 (7 with l_m).
-        trajectory: the extremal sampler of these costates (problem specific).
-        stats: counters and timings (steps, evaluations, integrator steps, wall time [s]).
+    :ivar spec: the TransferSpec solved.
+    :ivar converged: True when the boundary conditions hold to the residual tolerance at tau = 1.
+    :ivar status: 'converged', 'stalled', 'time_budget', 'cancelled', 'start_failed', ...
+    :ivar message: why the solve stopped, in words.
+    :ivar max_residual: largest terminal-condition error [canonical units] at `tau`.
+    :ivar tau: continuation parameter reached (1 when converged).
+    :ivar costates: initial costates (canonical, solver scaling), length 6 (7 with l_m).
+    :ivar trajectory: the extremal sampler of these costates (problem specific).
+    :ivar stats: counters and timings (steps, evaluations, integrator steps, wall time [s]).
 
     """
 
@@ -44,17 +44,18 @@ class Solution:
         return np.linspace(g.k0, g.kf, count)
 
     def profile(self, step_deg=5.0):
-        """The transfer history in SI, sampled uniformly in K every step_deg degrees."""
+        """Sample the transfer history in SI uniformly in K, every step_deg degrees."""
         return self.profile_at(self.longitudes(step_deg))
 
     def profile_at(self, k):
-        """The transfer history in SI at the auxiliary longitudes k [rad]."""
+        """Sample the transfer history in SI at the auxiliary longitudes k [rad]."""
         s = self.trajectory.sample(k)
         return profile_module.build(self.spec.units, s['k'], self.trajectory.geometry.k0,
                                     s['mee_lk'], s['t'], s['accel'], s['mass'], s['throttle'])
 
     def profile_at_times(self, time_s):
-        """The transfer history in SI at times since departure time_s [s].
+        """
+        Sample the transfer history in SI at times since departure time_s [s].
 
         The longitudes of those times are found by inverting t(K) (monotonic) on a fine
         grid, then refined by Newton steps with dt/dK from the sampled states.
@@ -69,7 +70,7 @@ class Solution:
         return self.profile_at(k)
 
     def summary(self):
-        """The CLI JSON summary (SI units in the key names)."""
+        """Return the CLI JSON summary as a dict (SI units in the key names)."""
         spec, units = self.spec, self.spec.units
         fine = self.profile(SUMMARY_STEP_DEG)
         samples = self.trajectory.sample(self.longitudes(SUMMARY_STEP_DEG))

@@ -10,7 +10,7 @@ from .solution import Solution
 
 
 def continuation_settings(spec):
-    """ContinuationSettings from the spec's solver section."""
+    """Build the ContinuationSettings of the spec's solver section."""
     s = spec.solver
     return continuation.ContinuationSettings(
         initial_step=s['initial_step'], min_step=s['min_step'],
@@ -19,18 +19,17 @@ def continuation_settings(spec):
 
 
 def solve(spec, progress=None, cancel=None, initial_costates=None):
-    """Solve the transfer `spec`.
+    """
+    Solve the transfer `spec`.
 
-    Args:
-        spec: a validated TransferSpec.
-        progress: optional callable(tau, max_residual, step) after each continuation step.
-        cancel: optional callable() -> bool polled before each propagation.
-        initial_costates: optional costates (canonical, as in `Solution.costates`) to start
-            from, for example a neighbouring solution; zero costates (the Kepler orbit)
-            otherwise.
+    :param spec: a validated TransferSpec.
+    :param progress: optional callable(tau, max_residual, step) after each continuation step.
+    :param cancel: optional callable() -> bool polled before each propagation.
+    :param initial_costates: optional costates (canonical, as in `Solution.costates`) to start
+        from, for example a neighbouring solution; zero costates (the Kepler orbit)
+        otherwise.
 
-    Returns:
-        A Solution; check `converged`, `status` and `message`.
+    :return: A Solution; check `converged`, `status` and `message`.
 
     """
     started = time.perf_counter()

@@ -1,4 +1,5 @@
-"""Transfer specifications: the YAML schema shared by the CLI and the ROS node, validated.
+"""
+Transfer specifications: the YAML schema shared by the CLI and the ROS node, validated.
 
 Schema (SI, km and degrees; every unit is in the key's name):
 
@@ -74,7 +75,7 @@ class Orbit:
     true_longitude_deg: float = 0.0
 
     def mee(self, length_unit_km):
-        """Modified equinoctial elements (p [length unit], ex, ey, ix, iy, L [rad])."""
+        """Return the modified equinoctial elements (p [length unit], ex, ey, ix, iy, L [rad])."""
         raan, argp = math.radians(self.raan_deg), math.radians(self.arg_perigee_deg)
         nu = math.radians(self.true_longitude_deg) - raan - argp
         return elements.classical_to_mee(
@@ -127,17 +128,17 @@ class TransferSpec:
 
     @property
     def coplanar(self):
-        """True when both orbits are equatorial: the out-of-plane problem is trivial."""
+        """Tell whether both orbits are equatorial (the out-of-plane problem is trivial)."""
         return self.initial_orbit.inclination_deg == 0.0 == self.target_orbit.inclination_deg
 
     def with_solver(self, **settings):
-        """A copy with some solver settings replaced (validated)."""
+        """Return a copy with some solver settings replaced (validated)."""
         solver = dict(self.solver)
         solver.update(settings)
         return replace(self, solver=_solver_settings(solver, 'solver'))
 
     def as_dict(self):
-        """The specification as a plain dict in the YAML schema (round-trips through parse)."""
+        """Return the specification as a dict in the YAML schema (round-trips through parse)."""
         def orbit(o, with_longitude):
             d = {'semi_major_axis_km': o.semi_major_axis_km, 'eccentricity': o.eccentricity,
                  'inclination_deg': o.inclination_deg, 'raan_deg': o.raan_deg,
@@ -310,6 +311,6 @@ def load(path, overrides=()):
     for override in overrides:
         key, sep, text = override.partition('=')
         if not sep or not key:
-            raise SpecError(override, "an override is written key.path=value")
+            raise SpecError(override, 'an override is written key.path=value')
         set_path(data, key.strip(), yaml.safe_load(text))
     return parse(data)

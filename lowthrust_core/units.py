@@ -1,4 +1,5 @@
-"""Canonical units of the solver, and the one place where SI values are converted.
+"""
+Canonical units of the solver, and the one place where SI values are converted.
 
 Inside the solver: length unit DU = the GEO radius of the central body (by default
 6371 + 35793 km, as in Petukhov 2019), gravitational parameter mu = 1, mass unit = the
@@ -15,12 +16,12 @@ G0_M_S2 = 9.80665
 
 @dataclass(frozen=True)
 class CanonicalUnits:
-    """Scale factors between SI and the solver's canonical units.
+    """
+    Scale factors between SI and the solver's canonical units.
 
-    Attributes:
-        length_m: the length unit DU [m].
-        mu_m3_s2: gravitational parameter of the central body [m^3/s^2].
-        mass_kg: the mass unit (the initial spacecraft mass) [kg].
+    :ivar length_m: the length unit DU [m].
+    :ivar mu_m3_s2: gravitational parameter of the central body [m^3/s^2].
+    :ivar mass_kg: the mass unit (the initial spacecraft mass) [kg].
 
     """
 
@@ -50,7 +51,7 @@ class CanonicalUnits:
 
     @property
     def energy_cost_m2_s3(self):
-        """Unit of the power-limited cost 1/2 integral a^2 dt, DU^2/TU^3 [m^2/s^3]."""
+        """Return the unit of the power-limited cost 1/2 integral a^2 dt, DU^2/TU^3 [m^2/s^3]."""
         return self.length_m ** 2 / self.time_s ** 3
 
     def exhaust_velocity(self, isp_s):
