@@ -51,8 +51,8 @@ def equinoctial_frame(ix, iy):
     f points to the direction of zero true longitude (L = 0), g to L = 90 deg.
     """
     s2 = 1.0 + ix ** 2 + iy ** 2
-    f = np.array([1.0 - ix ** 2 + iy ** 2, 2.0 * ix * iy, -2.0 * iy]) / s2
-    g = np.array([2.0 * ix * iy, 1.0 + ix ** 2 - iy ** 2, 2.0 * ix]) / s2
+    f = np.array([1.0 + ix ** 2 - iy ** 2, 2.0 * ix * iy, -2.0 * iy]) / s2
+    g = np.array([2.0 * ix * iy, 1.0 - ix ** 2 + iy ** 2, 2.0 * ix]) / s2
     return f, g
 
 
