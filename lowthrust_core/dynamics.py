@@ -106,3 +106,51 @@ def canonical_equations(hamiltonian, x, lam):
     """Return [(x_i, dH/dlambda_i)] + [(lambda_i, -dH/dx_i)] as heyoka ODE pairs."""
     return ([(xi, hy.diff(hamiltonian, li)) for xi, li in zip(x, lam)]
             + [(li, -hy.diff(hamiltonian, xi)) for xi, li in zip(x, lam)])
+
+
+SWITCH_SMOOTHINGS = ('atan', 'rational', 'logistic', 'tanh')
+"""Smoothed throttle delta(S) ~ Heaviside(S): Petukhov (2019) eqs 26 (atan, the default),
+25 (rational), 27 (logistic), 28 (tanh)."""
+
+
+def smoothed_throttle(switching, eps, form='atan'):
+    """Smoothed bang-bang throttle delta(S) in [0, 1] with smoothing width eps > 0."""
+    if form == 'atan':
+        return 0.5 * (1.0 + (2.0 / 3.141592653589793) * hy.atan(switching / eps))
+    if form == 'rational':
+        return 0.5 * (switching / (hy.sqrt(switching ** 2) + eps) + 1.0)
+    if form == 'logistic':
+        return 1.0 / (1.0 + hy.exp(-switching / eps))
+    if form == 'tanh':
+        return 0.5 * (1.0 + hy.tanh(switching / eps))
+    raise ValueError(f'unknown smoothing {form!r} (one of {", ".join(SWITCH_SMOOTHINGS)})')
+
+
+def switching_function(x, m, lam, l_m, K, exhaust_velocity):
+    """
+    S = k2 |A| - (l_m + 1)/c with k2 = sqrt(p)/(q m); thrust is on where S > 0.
+
+    |A| is written sqrt(A.A) so that the expression stays analytic.
+    """
+    accel, q = primer_vector(x, lam, K)
+    a_norm = hy.sqrt(sum(a ** 2 for a in accel))
+    return hy.sqrt(x[0]) / (q * m) * a_norm - (l_m + 1.0) / exhaust_velocity
+
+
+def constant_thrust_hamiltonian(x, m, lam, l_m, K, throttle, thrust, exhaust_velocity):
+    """
+    H2 = delta T k1 S with k1 = p^(3/2)/q^2 (method.md section 4).
+
+    It is the maximum over the thrust direction of lambda.dx/dK + l_m dm/dK - delta T/c dt/dK
+    (propellant cost), reached with the thrust along A. `throttle` is held fixed when H2 is
+    differentiated (pass a placeholder variable and substitute delta(S) afterwards).
+    """
+    return (throttle * thrust * time_rate(x, K)
+            * switching_function(x, m, lam, l_m, K, exhaust_velocity))
+
+
+def thrust_direction(x, lam, K):
+    """Return the unit thrust direction A/|A| as (u_r, u_t, u_n)."""
+    accel, _ = primer_vector(x, lam, K)
+    a_norm = hy.sqrt(sum(a ** 2 for a in accel))
+    return tuple(a / a_norm for a in accel)

@@ -96,3 +96,94 @@ def variational_initial_state(x0, lam0):
     n = len(lam0)
     sensitivities = np.vstack([np.zeros((len(x0), n)), np.eye(n)])
     return np.concatenate([x0, lam0, sensitivities.ravel()])
+
+
+CT_PARAMETERS = ('tau', 'sigma', 'thrust', 'exhaust_velocity', 'w0', 'w1', 'eps0', 'eps1',
+                 'eps_s0', 'eps_s1', 'k_final')
+"""Runtime parameters of the constant-thrust systems, in this order (canonical units):
+tau the continuation parameter; sigma the power-limited costate scale; thrust T and exhaust
+velocity c; the blend weight w = w0 + w1 tau (H = (1 - w) H1 + w H2); the smoothing width
+eps = eps0 + eps1 tau; the regularisation eps_S = eps_s0 + eps_s1 eps^2; k_final = Kf."""
+
+
+def _constant_thrust_system(throttle_form, regularised):
+    """
+    Build the blended extremal system of the constant-thrust problems.
+
+    throttle_form: 'full' (delta = 1: minimum time) or one of dynamics.SWITCH_SMOOTHINGS.
+    regularised: integrate in s with dK/ds = sqrt(S^2 + eps_S) (K is then the last state),
+    else in K. Returns (system, switching S, throttle delta, direction, K expression,
+    dt/d(independent variable)).
+    """
+    x, lam = dynamics.state_variables()
+    m, l_m, placeholder = hy.make_vars('m', 'l_m', 'throttle_placeholder')
+    K = hy.make_vars('K') if regularised else hy.time
+    par = dict(zip(CT_PARAMETERS, (hy.par[i] for i in range(len(CT_PARAMETERS)))))
+    weight = par['w0'] + par['w1'] * par['tau']
+    eps = par['eps0'] + par['eps1'] * par['tau']
+    h_om = dynamics.power_limited_hamiltonian(x, lam, K, par['sigma'])
+    h_ot = dynamics.constant_thrust_hamiltonian(x, m, lam, l_m, K, placeholder, par['thrust'],
+                                                par['exhaust_velocity'])
+    hamiltonian = (1.0 - weight) * h_om + weight * h_ot
+    switching = dynamics.switching_function(x, m, lam, l_m, K, par['exhaust_velocity'])
+    throttle = (hy.expression(1.0) if throttle_form == 'full'
+                else dynamics.smoothed_throttle(switching, eps, throttle_form))
+    system = [(v, hy.subs(rhs, {'throttle_placeholder': throttle}))
+              for v, rhs in dynamics.canonical_equations(hamiltonian, list(x) + [m],
+                                                         list(lam) + [l_m])]
+    dt = dynamics.time_rate(x, K)
+    if regularised:
+        stretch = hy.sqrt(switching ** 2 + par['eps_s0'] + par['eps_s1'] * eps ** 2)
+        system = [(v, stretch * rhs) for v, rhs in system] + [(K, stretch)]
+        dt = dt * stretch
+    direction = dynamics.thrust_direction(x, lam, K)
+    return system, switching, throttle, direction, K, dt
+
+
+def _events(regularised, K):
+    return [hy.t_event(K - hy.par[CT_PARAMETERS.index('k_final')],
+                       direction=hy.event_direction.positive)] if regularised else []
+
+
+@functools.lru_cache(maxsize=None)
+def constant_thrust_variational(tolerance, throttle_form, regularised):
+    """
+    Integrate constant-thrust extremals with first-order variations wrt (lambda0, l_m0, tau).
+
+    Returns (integrator, rhs) where rhs is a compiled function of the state giving the
+    right-hand side (needed for the moving-end-point correction).
+    """
+    def build():
+        system, _, _, _, K, _ = _constant_thrust_system(throttle_form, regularised)
+        variables = [v for v, _ in system]
+        costates = variables[7:14]
+        variational = hy.var_ode_sys(system, costates + [hy.par[0]], order=1)
+        n = len(system)
+        integrator = hy.taylor_adaptive(variational, [1.0] + [0.0] * (n - 1), tol=tolerance,
+                                        compact_mode=True, pars=[0.0] * len(CT_PARAMETERS),
+                                        t_events=_events(regularised, K))
+        rhs = hy.cfunc([r for _, r in system], vars=variables)
+        return integrator, rhs
+    return _timed(('constant_thrust_variational', tolerance, throttle_form, regularised), build)
+
+
+@functools.lru_cache(maxsize=None)
+def constant_thrust_extremal(tolerance, throttle_form, regularised):
+    """
+    Integrate constant-thrust extremals with the time quadrature t [TU] appended to the state.
+
+    Returns (integrator, outputs) where outputs is a compiled function of the state giving
+    (S, delta, u_r, u_t, u_n): switching function, throttle and thrust direction.
+    """
+    def build():
+        system, switching, throttle, direction, K, dt = _constant_thrust_system(
+            throttle_form, regularised)
+        variables = [v for v, _ in system]
+        t = hy.make_vars('t')
+        integrator = hy.taylor_adaptive(system + [(t, dt)], [1.0] + [0.0] * len(system),
+                                        tol=tolerance, compact_mode=True,
+                                        pars=[0.0] * len(CT_PARAMETERS),
+                                        t_events=_events(regularised, K))
+        outputs = hy.cfunc([switching, throttle, *direction], vars=variables)
+        return integrator, outputs
+    return _timed(('constant_thrust_extremal', tolerance, throttle_form, regularised), build)

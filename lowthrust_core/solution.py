@@ -76,7 +76,8 @@ class Solution:
         samples = self.trajectory.sample(self.longitudes(SUMMARY_STEP_DEG))
         final_mass = float(fine.mass_kg[-1])
         has_mass = bool(np.isfinite(final_mass))
-        return {
+        energy = samples.get('energy')
+        summary = {
             'name': spec.name,
             'problem': spec.problem,
             'converged': bool(self.converged),
@@ -86,10 +87,39 @@ class Solution:
             'tau': float(self.tau),
             'revolutions': float(spec.revolutions),
             'time_of_flight_days': float(fine.time_s[-1] / 86400.0),
-            'energy_cost_m2_s3': float(samples['energy'][-1] * units.energy_cost_m2_s3),
+            'energy_cost_m2_s3': (None if energy is None
+                                  else float(energy[-1] * units.energy_cost_m2_s3)),
             'max_acceleration_m_s2': float(np.max(fine.acceleration_m_s2)),
             'final_mass_kg': final_mass if has_mass else None,
             'propellant_kg': float(spec.spacecraft.mass_kg - final_mass) if has_mass else None,
             'costates': [float(c) for c in self.costates],
             **{key: self.stats[key] for key in sorted(self.stats)},
         }
+        if hasattr(self.trajectory, 'thrust_arcs'):
+            arcs = self.thrust_arcs()
+            summary['thrust_arcs'] = arcs
+            summary['thrust_arc_count'] = len(arcs)
+        return summary
+
+    def thrust_arcs(self):
+        """
+        List the thrust arcs of a constant-thrust solution.
+
+        Each arc gives its start and end in K [deg], in time since departure [days] and in
+        revolutions since departure.
+        """
+        bounds = np.array(self.trajectory.thrust_arcs()).reshape(-1)
+        if bounds.size == 0:
+            return []
+        at = self.profile_at(bounds)
+        arcs = []
+        for i in range(0, len(bounds), 2):
+            arcs.append({
+                'start_k_deg': float(np.degrees(bounds[i])),
+                'end_k_deg': float(np.degrees(bounds[i + 1])),
+                'start_time_days': float(at.time_s[i] / 86400.0),
+                'end_time_days': float(at.time_s[i + 1] / 86400.0),
+                'start_revolutions': float(at.revolutions[i]),
+                'end_revolutions': float(at.revolutions[i + 1]),
+            })
+        return arcs

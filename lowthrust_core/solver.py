@@ -5,17 +5,72 @@ import time
 import numpy as np
 
 from . import continuation, integrators
+from .constant_thrust import ConstantThrustProblem, ConstantThrustTrajectory, stages
 from .power_limited import PowerLimitedProblem, PowerLimitedTrajectory
 from .solution import Solution
 
 
-def continuation_settings(spec):
+def continuation_settings(spec, time_budget_s=None):
     """Build the ContinuationSettings of the spec's solver section."""
     s = spec.solver
     return continuation.ContinuationSettings(
         initial_step=s['initial_step'], min_step=s['min_step'],
         corrector_tolerance=s['corrector_tolerance'], final_tolerance=s['residual_tolerance'],
-        max_newton_iterations=s['max_newton_iterations'], time_budget_s=s['time_budget_s'])
+        max_newton_iterations=s['max_newton_iterations'],
+        time_budget_s=s['time_budget_s'] if time_budget_s is None else time_budget_s)
+
+
+class _Run:
+    """Bookkeeping of one solve: wall clock, compile time, counters over all stages."""
+
+    def __init__(self, spec):
+        self.spec = spec
+        self.started = time.perf_counter()
+        self.compiled = sum(integrators.COMPILE_SECONDS.values())
+        self.stats = {'continuation_steps': 0, 'rejected_steps': 0, 'propagations': 0}
+        self.stages = []
+
+    def remaining_s(self):
+        return self.spec.solver['time_budget_s'] - (time.perf_counter() - self.started)
+
+    def record(self, label, result, problem):
+        self.stats['continuation_steps'] += result.steps
+        self.stats['rejected_steps'] += result.rejected_steps
+        self.stats['propagations'] += result.evaluations + 1
+        self.stats['integrator_steps_last'] = int(problem.last_steps)
+        self.stages.append({'stage': label, 'status': result.status, 'tau': float(result.tau),
+                            'steps': result.steps, 'propagations': result.evaluations + 1,
+                            'max_residual': float(result.max_residual)})
+
+    def finish(self):
+        self.stats['compile_time_s'] = sum(integrators.COMPILE_SECONDS.values()) - self.compiled
+        self.stats['wall_time_s'] = time.perf_counter() - self.started
+        self.stats['stages'] = self.stages
+        return self.stats
+
+
+def _continue(run, label, problem, system, z0, progress, cancel):
+    settings = continuation_settings(run.spec, max(run.remaining_s(), 1e-3))
+
+    def stage_progress(tau, residual, step):
+        progress(tau, residual, step, label)
+    result = continuation.continue_to_one(system, z0, settings,
+                                          None if progress is None else stage_progress, cancel)
+    run.record(label, result, problem)
+    return result
+
+
+def _wrap_progress(progress):
+    """Accept progress callbacks of 3 (tau, residual, step) or 4 (+ stage label) arguments."""
+    if progress is None:
+        return None
+
+    def call(tau, residual, step, label):
+        try:
+            progress(tau, residual, step, label)
+        except TypeError:
+            progress(tau, residual, step)
+    return call
 
 
 def solve(spec, progress=None, cancel=None, initial_costates=None):
@@ -23,34 +78,59 @@ def solve(spec, progress=None, cancel=None, initial_costates=None):
     Solve the transfer `spec`.
 
     :param spec: a validated TransferSpec.
-    :param progress: optional callable(tau, max_residual, step) after each continuation step.
+    :param progress: optional callable(tau, max_residual, step[, stage]) after each accepted
+        continuation step.
     :param cancel: optional callable() -> bool polled before each propagation.
-    :param initial_costates: optional costates (canonical, as in `Solution.costates`) to start
-        from, for example a neighbouring solution; zero costates (the Kepler orbit)
-        otherwise.
-
+    :param initial_costates: optional costates (canonical, as in `Solution.costates`) to
+        start from, for example a neighbouring solution: 6 values start the power-limited
+        stage, 7 (with l_m) are corrected directly on the final constant-thrust problem.
+        Without them: zero costates (the Kepler orbit) for the power-limited problem, and
+        its solution for the others.
     :return: A Solution; check `converged`, `status` and `message`.
-
     """
-    started = time.perf_counter()
-    if spec.problem != 'power_limited':
-        raise NotImplementedError(f'problem {spec.problem} is not implemented yet')
-    compile_s = sum(integrators.COMPILE_SECONDS.values())
-    problem = PowerLimitedProblem(spec)
-    free = problem.geometry.free
-    z0 = np.zeros(len(free)) if initial_costates is None else np.asarray(
-        initial_costates, dtype=float)[free]
-    system = problem.homotopy(z0)
-    result = continuation.continue_to_one(system, z0, continuation_settings(spec),
-                                          progress=progress, cancel=cancel)
+    run = _Run(spec)
+    progress = _wrap_progress(progress)
+    om_problem = PowerLimitedProblem(spec)
+    free = om_problem.geometry.free
+    warm = None if initial_costates is None else np.asarray(initial_costates, dtype=float)
+    if spec.problem == 'power_limited' or warm is None or len(warm) == 6:
+        z0 = np.zeros(len(free)) if warm is None else warm[free]
+        result = _continue(run, 'power_limited', om_problem, om_problem.homotopy(z0), z0,
+                           progress, cancel)
+        costates = om_problem.full_costates(result.z)
+        if spec.problem == 'power_limited' or not result.converged:
+            trajectory = PowerLimitedTrajectory(spec, costates, om_problem.sigma)
+            return Solution(spec, result.converged, result.status,
+                            _prefix('power_limited', spec, result), result.max_residual,
+                            result.tau if spec.problem == 'power_limited' else 0.0,
+                            costates, trajectory, run.finish())
+        warm = np.append(costates, 0.0)
+    problem = ConstantThrustProblem(spec, om_problem.sigma)
+    z = warm[problem.free]
+    plan = stages(spec)
+    if initial_costates is not None and len(initial_costates) == 7:
+        label, path = plan[-1]
+        plan = [(label + '_warm_start', _final_problem(path))]
+    for label, path in plan:
+        problem.set_stage(*path)
+        result = _continue(run, label, problem, problem.system(), z, progress, cancel)
+        if not result.converged:
+            break
+        z = result.z
     costates = problem.full_costates(result.z)
-    stats = {
-        'continuation_steps': result.steps, 'rejected_steps': result.rejected_steps,
-        'propagations': result.evaluations + 1,
-        'integrator_steps_last': int(getattr(problem, 'last_steps', 0)),
-        'compile_time_s': sum(integrators.COMPILE_SECONDS.values()) - compile_s,
-        'wall_time_s': time.perf_counter() - started,
-    }
-    return Solution(spec, result.converged, result.status, result.message, result.max_residual,
-                    result.tau, costates,
-                    PowerLimitedTrajectory(spec, costates, problem.sigma), stats)
+    return Solution(spec, result.converged, result.status, _prefix(label, spec, result),
+                    result.max_residual, result.tau, costates,
+                    ConstantThrustTrajectory(problem, costates), run.finish())
+
+
+def _final_problem(path):
+    """Freeze a path at its end point: a warm start is only corrected by Newton."""
+    w0, w1, eps0, eps1, eps_s0, eps_s1 = path
+    eps_final = eps0 + eps1
+    return (1.0, 0.0, eps_final, 0.0, eps_s0 + eps_s1 * eps_final ** 2, 0.0)
+
+
+def _prefix(label, spec, result):
+    if result.converged:
+        return result.message
+    return f'{label} stage of {spec.problem}: {result.message}'

@@ -40,6 +40,10 @@ SOLVER_DEFAULTS = {
     'min_step': 1e-4,
     'max_newton_iterations': 8,
     'time_budget_s': 600.0,
+    'smoothing_function': 'atan',
+    'smoothing': 1e-5,
+    'final_smoothing': 1e-8,
+    'eps_s': 1e-10,
 }
 """Numerical settings (dimensionless, canonical units; time_budget_s in wall-clock seconds)."""
 
@@ -51,6 +55,10 @@ SOLVER_LIMITS = {
     'min_step': (1e-12, 1.0),
     'max_newton_iterations': (1, 100),
     'time_budget_s': (0.1, 7 * 86400.0),
+    'smoothing_function': ('atan', 'rational', 'logistic', 'tanh'),
+    'smoothing': (1e-12, 1.0),
+    'final_smoothing': (1e-12, 1.0),
+    'eps_s': (1e-20, 1e-4),
 }
 
 
@@ -245,6 +253,12 @@ def _solver_settings(data, name):
     data = _section(data or {}, name, tuple(SOLVER_DEFAULTS))
     settings = dict(SOLVER_DEFAULTS)
     for key, value in data.items():
+        if isinstance(SOLVER_DEFAULTS[key], str):
+            if value not in SOLVER_LIMITS[key]:
+                raise SpecError(f'{name}.{key}', f'must be one of '
+                                f'{", ".join(SOLVER_LIMITS[key])}, got {value!r}')
+            settings[key] = value
+            continue
         low, high = SOLVER_LIMITS[key]
         number = _number(value, f'{name}.{key}', low, high)
         if isinstance(SOLVER_DEFAULTS[key], int):
@@ -254,6 +268,8 @@ def _solver_settings(data, name):
         settings[key] = number
     if settings['min_step'] > settings['initial_step']:
         raise SpecError(f'{name}.min_step', 'must not exceed solver.initial_step')
+    if settings['final_smoothing'] > settings['smoothing']:
+        raise SpecError(f'{name}.final_smoothing', 'must not exceed solver.smoothing')
     return settings
 
 

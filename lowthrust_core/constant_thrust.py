@@ -1,0 +1,227 @@
+"""
+Constant-thrust problems: fuel-optimal ("OT") and minimum-time, by continuation from OM.
+
+Unknowns z = (lambda0, l_m0) (canonical; reduced to (l_p, l_ex, l_ey, l_m) for coplanar
+transfers); terminal conditions: the target elements, L_K(Kf) = 0 and l_m(Kf) = 0 (method.md
+section 4). Both problems start from the power-limited solution with sigma = T c, extended
+with l_m0 = 0, and follow one homotopy in tau of the Hamiltonian
+
+    H(tau) = (1 - w) H1 + w H2(delta),      H1 = sigma k A.A,  H2 = delta T k1 S,
+
+whose canonical equations (symbolic derivatives, delta held fixed, then delta = delta(S))
+are exactly the power-limited extremals at w = 0 (the mass and l_m are then constant, so the
+OM solution with l_m0 = 0 solves the start exactly) and the constant-thrust extremals at
+w = 1. This replaces the printed eq. 30 of Petukhov (2019), which freezes the mass
+(method.md pitfall 1), by a homotopy that is canonical at every tau.
+
+Stage 1 (both problems): w = tau and, for fuel-optimal, eps = 1 - tau + eps1 tau (eq. 26).
+Stage 2 (fuel-optimal, when solver.final_smoothing < solver.smoothing): w = 1 and
+eps = eps1 + (eps2 - eps1) tau, with eps_S scaled like eps^2, so that the switches become
+sharp enough to be flown on/off (method.md pitfall 5).
+
+Fuel-optimal extremals are integrated in the regularised variable s, dK/ds =
+sqrt(S^2 + eps_S), up to the event K(s) = Kf; the Jacobian of the terminal values is corrected
+for the moving end point: dy/dz = Phi_y - F_y (dK/dz) / (dK/ds) (method.md pitfall 4).
+Minimum-time extremals have no switches and are integrated in K.
+"""
+
+import math
+
+import numpy as np
+
+from . import integrators
+from .integrators import CT_PARAMETERS, reset
+from .power_limited import Geometry
+
+S_LIMIT = 1e15
+"""Upper bound of the regularised variable s: the event K(s) = Kf always comes first."""
+LM_INDEX = 6
+"""Index of l_m among the seven costates (lambda, l_m)."""
+
+
+class ConstantThrustProblem:
+    """Shooting function of the blended constant-thrust problem for one TransferSpec."""
+
+    def __init__(self, spec, sigma):
+        self.spec = spec
+        self.geometry = Geometry(spec)
+        self.minimum_time = spec.problem == 'min_time'
+        self.form = 'full' if self.minimum_time else spec.solver['smoothing_function']
+        self.regularised = not self.minimum_time
+        units, craft = spec.units, spec.spacecraft
+        self.free = self.geometry.free + [LM_INDEX]
+        self.rows = self.geometry.free + [LM_INDEX]
+        self.pars = dict.fromkeys(CT_PARAMETERS, 0.0)
+        self.pars.update(sigma=sigma, thrust=craft.thrust_n / units.force_n,
+                         exhaust_velocity=units.exhaust_velocity(craft.isp_s),
+                         k_final=self.geometry.kf)
+        self.integrator, self.rhs = integrators.constant_thrust_variational(
+            spec.solver['integrator_tolerance'], self.form, self.regularised)
+        self.target = np.concatenate([self.geometry.xf, [0.0]])[self.rows]
+        self.last_steps = 0
+
+    def set_stage(self, w0, w1, eps0, eps1, eps_s0, eps_s1):
+        """Choose the homotopy path: w = w0 + w1 tau, eps = eps0 + eps1 tau, eps_S."""
+        self.pars.update(w0=w0, w1=w1, eps0=eps0, eps1=eps1, eps_s0=eps_s0, eps_s1=eps_s1)
+
+    def parameters(self, tau):
+        """Runtime parameter vector at continuation parameter tau."""
+        return [tau if name == 'tau' else self.pars[name] for name in CT_PARAMETERS]
+
+    def full_costates(self, z):
+        """Seven costates (lambda, l_m) from the unknowns z."""
+        costates = np.zeros(7)
+        costates[self.free] = z
+        return costates
+
+    def initial_state(self, costates):
+        """Extremal state at departure: x0, m0 = 1, costates (and K0 when regularised)."""
+        g = self.geometry
+        state = np.concatenate([g.x0, [1.0], costates])
+        return np.append(state, g.k0) if self.regularised else state
+
+    def shoot(self, z, tau):
+        """Terminal values y = (x(Kf)[free], l_m(Kf)), dy/dz and dy/dtau."""
+        g = self.geometry
+        state0 = self.initial_state(self.full_costates(z))
+        n, n_args = len(state0), 8
+        sensitivities = np.zeros((n, n_args))
+        sensitivities[7:14, :7] = np.eye(7)
+        ta = reset(self.integrator, np.concatenate([state0, sensitivities.ravel()]),
+                   0.0 if self.regularised else g.k0, self.parameters(tau))
+        if self.regularised:
+            outcome = ta.propagate_until(S_LIMIT, max_steps=g.max_steps)
+            if int(outcome[0]) != -1:
+                raise integrators.IntegrationError(
+                    f'fuel-optimal propagation ended with {outcome[0]} before K = Kf')
+        else:
+            outcome = ta.propagate_until(g.kf, max_steps=g.max_steps)
+            integrators.check_outcome(outcome, 'minimum-time propagation')
+        self.last_steps = outcome[3]
+        final = ta.state[:n].copy()
+        phi = ta.state[n:].reshape(n, n_args)
+        if self.regularised:
+            rate = self.rhs(final, pars=np.array(self.parameters(tau))[:self.rhs.nparams])
+            phi = phi - np.outer(rate, phi[-1]) / rate[-1]
+        index = self.geometry.free + [13]
+        jac = phi[np.ix_(index, self.free)]
+        return final[index], jac, phi[index, 7]
+
+    def system(self):
+        """Return the continuation system: f = y - y_target with df/dz and df/dtau."""
+        size = len(self.free)
+
+        def evaluate(z, tau):
+            try:
+                y, jac, y_tau = self.shoot(z, tau)
+            except integrators.IntegrationError:
+                return (np.full(size, np.nan), np.full((size, size), np.nan),
+                        np.full(size, np.nan))
+            return y - self.target, jac, y_tau
+        return evaluate
+
+
+def stages(spec):
+    """Homotopy stages [(label, (w0, w1, eps0, eps1, eps_s0, eps_s1))] for this spec."""
+    s = spec.solver
+    if spec.problem == 'min_time':
+        return [('power_limited_to_min_time', (0.0, 1.0, 1.0, 0.0, s['eps_s'], 0.0))]
+    eps1, eps2 = s['smoothing'], s['final_smoothing']
+    result = [('power_limited_to_fuel_optimal', (0.0, 1.0, 1.0, eps1 - 1.0, s['eps_s'], 0.0))]
+    if eps2 < eps1:
+        result.append(('sharpen_switches', (1.0, 0.0, eps1, eps2 - eps1, 0.0,
+                                            s['eps_s'] / eps1 ** 2)))
+    return result
+
+
+class ConstantThrustTrajectory:
+    """The constant-thrust extremal of given costates at the end of the homotopy."""
+
+    def __init__(self, problem, costates):
+        self.spec = problem.spec
+        self.geometry = problem.geometry
+        self.regularised = problem.regularised
+        self.parameters = problem.parameters(1.0)
+        self.costates = np.asarray(costates, dtype=float)
+        self.integrator, self.outputs = integrators.constant_thrust_extremal(
+            self.spec.solver['integrator_tolerance'], problem.form, problem.regularised)
+        self._dense = None
+
+    def _propagate(self):
+        """Dense output of the whole extremal (cached): heyoka continuous output in s or K."""
+        if self._dense is None:
+            g = self.geometry
+            state = np.concatenate([g.x0, [1.0], self.costates])
+            if self.regularised:
+                state = np.append(state, g.k0)
+            ta = reset(self.integrator, np.append(state, 0.0),
+                       0.0 if self.regularised else g.k0, self.parameters)
+            end = S_LIMIT if self.regularised else g.kf
+            outcome = ta.propagate_until(end, max_steps=g.max_steps, c_output=True)
+            expected = -1 if self.regularised else int(integrators.hy.taylor_outcome.time_limit)
+            if int(outcome[0]) != expected:
+                raise integrators.IntegrationError(f'extremal stopped with {outcome[0]}')
+            self._dense = (outcome[4], ta.time)
+        return self._dense
+
+    def _states_at(self, k):
+        """States (n, 16 or 15) at longitudes k: invert K(s) on the dense output when in s."""
+        dense, end = self._propagate()
+        k = np.asarray(k, dtype=float)
+        if not self.regularised:
+            return dense(k), k
+        grid = np.append(dense.times[:-1], end)
+        k_grid = dense(grid)[:, 14]
+        s = np.interp(k, k_grid, grid)
+        for _ in range(4):
+            states = dense(np.clip(s, 0.0, end))
+            rate = self._stretch(states)
+            s = s - (states[:, 14] - k) / rate
+        return dense(np.clip(s, 0.0, end)), k
+
+    def _stretch(self, states):
+        """dK/ds = sqrt(S^2 + eps_S) at the given states."""
+        values = self._evaluate_outputs(states, states[:, 14])
+        p = dict(zip(CT_PARAMETERS, self.parameters))
+        eps = p['eps0'] + p['eps1']
+        return np.sqrt(values[0] ** 2 + p['eps_s0'] + p['eps_s1'] * eps ** 2)
+
+    def _evaluate_outputs(self, states, k):
+        n = 15 if self.regularised else 14
+        pars = np.tile(np.array(self.parameters)[:self.outputs.nparams, None], (1, len(states)))
+        if self.regularised:
+            return self.outputs(states[:, :n].T.copy(), pars=pars)
+        return self.outputs(states[:, :n].T.copy(), pars=pars, time=np.asarray(k))
+
+    def sample(self, k):
+        """Canonical histories at longitudes k: states, t, accel, mass, throttle, S."""
+        states, k = self._states_at(k)
+        switching, throttle, *direction = self._evaluate_outputs(states, k)
+        thrust = dict(zip(CT_PARAMETERS, self.parameters))['thrust']
+        mass = states[:, 6]
+        accel = (throttle * thrust / mass)[:, None] * np.array(direction).T
+        return {'k': k, 'mee_lk': states[:, :6], 'costates': states[:, 7:14], 't': states[:, -1],
+                'accel': accel, 'mass': mass, 'throttle': throttle, 'switching': switching}
+
+    def thrust_arcs(self, step_deg=0.5):
+        """Thrust arcs [(K_start, K_end)] [rad]: where S > 0, ends refined by bisection in K."""
+        g = self.geometry
+        if not self.regularised:
+            return [(g.k0, g.kf)]
+        count = max(2, int(math.ceil((g.kf - g.k0) / math.radians(step_deg))) + 1)
+        k = np.linspace(g.k0, g.kf, count)
+        on = self.sample(k)['switching'] > 0.0
+        edges = []
+        for i in np.flatnonzero(on[1:] != on[:-1]):
+            edges.append(self._refine_switch(k[i], k[i + 1], on[i]))
+        bounds = ([g.k0] if on[0] else []) + edges + ([g.kf] if on[-1] else [])
+        return list(zip(bounds[0::2], bounds[1::2]))
+
+    def _refine_switch(self, k_low, k_high, on_low):
+        for _ in range(60):
+            middle = 0.5 * (k_low + k_high)
+            if (self.sample([middle])['switching'][0] > 0.0) == on_low:
+                k_low = middle
+            else:
+                k_high = middle
+        return 0.5 * (k_low + k_high)
