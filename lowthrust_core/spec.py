@@ -21,6 +21,7 @@ An orbit may instead give `semi_major_axis_km` and `eccentricity`. Every error i
 
 from dataclasses import dataclass, field, replace
 import math
+import re
 
 import numpy as np
 import yaml
@@ -187,7 +188,7 @@ def _section(data, name, allowed):
 
 def _require(data, key, name):
     if key not in data or data[key] is None:
-        raise SpecError(f'{name}.{key}', 'is required')
+        raise SpecError(f'{name}.{key}' if name else key, 'is required')
     return data[key]
 
 
@@ -315,11 +316,26 @@ def set_path(data, dotted_key, value):
     node[keys[-1]] = value
 
 
+class _YamlLoader(yaml.SafeLoader):
+    """SafeLoader that also reads 1e-12 as a float (YAML 1.2; PyYAML's 1.1 wants 1.0e-12)."""
+
+
+_YamlLoader.add_implicit_resolver(
+    'tag:yaml.org,2002:float',
+    re.compile(r'^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9][0-9_]*)[eE][-+]?[0-9]+$'),
+    list('-+0123456789.'))
+
+
+def read_yaml(text_or_stream):
+    """Parse YAML with the float rule of YAML 1.2 (so 1e-12 is a number, not a string)."""
+    return yaml.load(text_or_stream, Loader=_YamlLoader)
+
+
 def load(path, overrides=()):
     """Read a YAML specification file, apply 'key.path=value' overrides, validate it."""
     with open(path, encoding='utf-8') as stream:
         try:
-            data = yaml.safe_load(stream)
+            data = read_yaml(stream)
         except yaml.YAMLError as error:
             raise SpecError('', f'{path} is not valid YAML: {error}') from None
     if data is None:
@@ -328,5 +344,5 @@ def load(path, overrides=()):
         key, sep, text = override.partition('=')
         if not sep or not key:
             raise SpecError(override, 'an override is written key.path=value')
-        set_path(data, key.strip(), yaml.safe_load(text))
+        set_path(data, key.strip(), read_yaml(text))
     return parse(data)
