@@ -127,10 +127,10 @@ def stages(spec):
     if spec.problem == 'min_time':
         return [('power_limited_to_min_time', (0.0, 1.0, 1.0, 0.0, s['eps_s'], 0.0))]
     eps1, eps2 = s['smoothing'], s['final_smoothing']
-    result = [('power_limited_to_fuel_optimal', (0.0, 1.0, 1.0, eps1 - 1.0, s['eps_s'], 0.0))]
+    eps_s_scale = s['eps_s'] / eps1 ** 2
+    result = [('power_limited_to_fuel_optimal', (0.0, 1.0, 1.0, eps1 - 1.0, 0.0, eps_s_scale))]
     if eps2 < eps1:
-        result.append(('sharpen_switches', (1.0, 0.0, eps1, eps2 - eps1, 0.0,
-                                            s['eps_s'] / eps1 ** 2)))
+        result.append(('sharpen_switches', (1.0, 0.0, eps1, eps2 - eps1, 0.0, eps_s_scale)))
     return result
 
 

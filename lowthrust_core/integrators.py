@@ -84,10 +84,13 @@ def check_outcome(outcome, what):
 
 
 def reset(integrator, state, k0, pars):
-    """Set the initial longitude, state and parameters of a cached integrator."""
+    """Set the initial longitude, state and parameters of a cached integrator.
+
+    Parameters past those the integrator's system uses are ignored.
+    """
     integrator.time = k0
     integrator.state[:] = state
-    integrator.pars[:] = pars
+    integrator.pars[:] = pars[:len(integrator.pars)]
     return integrator
 
 
@@ -160,8 +163,7 @@ def constant_thrust_variational(tolerance, throttle_form, regularised):
         variational = hy.var_ode_sys(system, costates + [hy.par[0]], order=1)
         n = len(system)
         integrator = hy.taylor_adaptive(variational, [1.0] + [0.0] * (n - 1), tol=tolerance,
-                                        compact_mode=True, pars=[0.0] * len(CT_PARAMETERS),
-                                        t_events=_events(regularised, K))
+                                        compact_mode=True, t_events=_events(regularised, K))
         rhs = hy.cfunc([r for _, r in system], vars=variables)
         return integrator, rhs
     return _timed(('constant_thrust_variational', tolerance, throttle_form, regularised), build)
@@ -182,7 +184,6 @@ def constant_thrust_extremal(tolerance, throttle_form, regularised):
         t = hy.make_vars('t')
         integrator = hy.taylor_adaptive(system + [(t, dt)], [1.0] + [0.0] * len(system),
                                         tol=tolerance, compact_mode=True,
-                                        pars=[0.0] * len(CT_PARAMETERS),
                                         t_events=_events(regularised, K))
         outputs = hy.cfunc([switching, throttle, *direction], vars=variables)
         return integrator, outputs

@@ -1,0 +1,11 @@
+# Petukhov (2019) case D: fuel-optimal transfer to GEO in 200 revolutions at constant thrust.
+name: seed-ot-200rev
+problem: fuel_optimal
+revolutions: 200
+central_body: {mu_km3_s2: 398600.44, radius_km: 6371.0}
+initial_orbit: {perigee_altitude_km: 5000.0, apogee_altitude_km: 60000.0,
+                inclination_deg: 30.0, raan_deg: 0.0, arg_perigee_deg: 0.0,
+                true_longitude_deg: 150.0}
+target_orbit: {perigee_altitude_km: 35793.0, apogee_altitude_km: 35793.0,
+               inclination_deg: 0.0, raan_deg: 0.0, arg_perigee_deg: 0.0}
+spacecraft: {mass_kg: 1000.0, thrust_n: 0.166, isp_s: 1500.0}
