@@ -84,7 +84,8 @@ def check_outcome(outcome, what):
 
 
 def reset(integrator, state, k0, pars):
-    """Set the initial longitude, state and parameters of a cached integrator.
+    """
+    Set the initial longitude, state and parameters of a cached integrator.
 
     Parameters past those the integrator's system uses are ignored.
     """

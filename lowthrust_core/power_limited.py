@@ -103,7 +103,11 @@ class PowerLimitedTrajectory:
         g = self.geometry
         ta = integrators.power_limited_extremal(self.spec.solver['integrator_tolerance'])
         reset(ta, np.concatenate([g.x0, self.costates, [0.0, 0.0]]), g.k0, [self.sigma])
-        outcome = ta.propagate_grid(np.asarray(k, dtype=float), max_steps=g.max_steps)
+        k = np.asarray(k, dtype=float)
+        if k[0] != g.k0:  # propagate_grid starts at the integrator's current longitude
+            check_outcome(ta.propagate_until(k[0], max_steps=g.max_steps),
+                          'power-limited extremal')
+        outcome = ta.propagate_grid(k, max_steps=g.max_steps)
         check_outcome(outcome, 'power-limited extremal')
         return outcome[-1]
 

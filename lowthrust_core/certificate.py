@@ -1,0 +1,272 @@
+"""
+Independent check of a solution: fly its control history in Cartesian coordinates in time.
+
+The solver integrates equinoctial elements in the auxiliary longitude K with a Taylor method.
+A certificate takes only the control the solver produced, as a history in time of the thrust
+(acceleration, or force with a mass to integrate) in the radial / transverse / normal frame,
+interpolates it with a quintic spline per thrust arc, and integrates the two-body motion
+
+    dr/dt = v,    dv/dt = -mu r / |r|^3 + R(r, v)^T a_rtn(t)
+    [dm/dt = -|F_rtn(t)| / c,   a_rtn = F_rtn / m      when a thrust force is given]
+
+in inertial Cartesian coordinates with scipy's DOP853, where R(r, v) is the RTN frame of the
+state being integrated (rows r/|r|, n x r/|r|, n = r x v / |r x v|). Between and around the
+thrust arcs the motion is Keplerian; arcs are integrated one by one, so a bang-bang control
+keeps its discontinuities exact. The terminal state is converted to modified equinoctial
+elements and compared with the target.
+
+Integration runs in the canonical units of the transfer (mu = 1, DU, TU, m0); the control
+histories and the results cross this module's boundary in SI, units in the names.
+"""
+
+from dataclasses import dataclass
+import math
+
+import numpy as np
+from scipy.integrate import solve_ivp
+from scipy.interpolate import make_interp_spline
+
+from . import elements
+
+SAMPLES_PER_REVOLUTION = 360
+"""Control samples per revolution of K taken from a solution (one per degree)."""
+SPLINE_DEGREE = 5
+"""Degree of the interpolating spline of the control in time (quintic)."""
+RTOL = 1e-12
+"""Relative tolerance of the DOP853 re-propagation."""
+ATOL = 1e-13
+"""Absolute tolerance of the DOP853 re-propagation [canonical units: DU, DU/TU, m0]."""
+ELEMENT_NAMES = ('p', 'ex', 'ey', 'ix', 'iy')
+
+
+@dataclass(frozen=True)
+class ControlArc:
+    """
+    A stretch of smooth control: samples of one RTN vector at increasing times.
+
+    :ivar time_s: (n,) times since departure [s], strictly increasing, n >= SPLINE_DEGREE + 1.
+    :ivar rtn: (n, 3) radial, transverse, normal components: the thrust acceleration [m/s^2]
+        or, in a ControlHistory with a mass model, the thrust force [N].
+    """
+
+    time_s: np.ndarray
+    rtn: np.ndarray
+
+
+@dataclass(frozen=True)
+class ControlHistory:
+    """
+    A control to fly: thrust arcs in time, Keplerian coast elsewhere, until `duration_s`.
+
+    :ivar arcs: ControlArc tuple, in time order, not overlapping.
+    :ivar duration_s: time of flight [s]; the propagation ends there.
+    :ivar exhaust_velocity_m_s: None when the arcs hold accelerations; otherwise they hold
+        thrust forces [N] and the mass is integrated with dm/dt = -|F| / c.
+    :ivar initial_mass_kg: initial mass [kg], required with exhaust_velocity_m_s.
+    """
+
+    arcs: tuple
+    duration_s: float
+    exhaust_velocity_m_s: float = None
+    initial_mass_kg: float = None
+
+    @property
+    def has_mass(self):
+        """Tell whether the arcs are thrust forces with a mass to integrate."""
+        return self.exhaust_velocity_m_s is not None
+
+
+@dataclass(frozen=True)
+class Certificate:
+    """
+    Terminal errors of a control history re-propagated in Cartesian coordinates in time.
+
+    :ivar element_errors: absolute terminal errors {p [DU], ex, ey, ix, iy} against the target.
+    :ivar max_element_error: the largest of element_errors.
+    :ivar longitude_error_rad: final true longitude minus the target one, in (-pi, pi].
+    :ivar final_time_s: time of flight flown [s].
+    :ivar final_mass_kg: mass at the end [kg] (None without a mass model).
+    :ivar final_mee: terminal (p [DU], ex, ey, ix, iy, L [rad]) reached, L unwrapped to the
+        target's revolution.
+    :ivar evaluations: right-hand-side evaluations of the re-propagation.
+    """
+
+    element_errors: dict
+    max_element_error: float
+    longitude_error_rad: float
+    final_time_s: float
+    final_mass_kg: float
+    final_mee: np.ndarray
+    evaluations: int
+
+    def passes(self, element_tolerance, longitude_tolerance_rad=None):
+        """Tell whether the terminal errors are within the given tolerances."""
+        ok = self.max_element_error <= element_tolerance
+        if longitude_tolerance_rad is not None:
+            ok = ok and abs(self.longitude_error_rad) <= longitude_tolerance_rad
+        return bool(ok)
+
+    def as_dict(self):
+        """Return the certificate as a JSON-ready dict (units in the key names)."""
+        return {
+            'element_errors': {key: float(value) for key, value in self.element_errors.items()},
+            'max_element_error': float(self.max_element_error),
+            'longitude_error_rad': float(self.longitude_error_rad),
+            'final_time_s': float(self.final_time_s),
+            'final_mass_kg': None if self.final_mass_kg is None else float(self.final_mass_kg),
+            'evaluations': int(self.evaluations),
+        }
+
+
+def control_from_acceleration(time_s, accel_rtn_m_s2, duration_s=None):
+    """Build a one-arc ControlHistory from sampled RTN accelerations [m/s^2] at times [s]."""
+    time_s = np.asarray(time_s, dtype=float)
+    arc = ControlArc(time_s, np.asarray(accel_rtn_m_s2, dtype=float))
+    return ControlHistory((arc,), float(time_s[-1] if duration_s is None else duration_s))
+
+
+def control_from_thrust_arcs(arcs, duration_s, exhaust_velocity_m_s, initial_mass_kg):
+    """Build a ControlHistory of thrust-force arcs [N] whose mass is integrated (c in m/s)."""
+    return ControlHistory(tuple(arcs), float(duration_s), float(exhaust_velocity_m_s),
+                          float(initial_mass_kg))
+
+
+def sample_power_limited_control(solution, samples_per_revolution=SAMPLES_PER_REVOLUTION):
+    """
+    Sample the acceleration history of a power-limited Solution, uniformly in K.
+
+    :param solution: a Solution of problem power_limited.
+    :param samples_per_revolution: samples per 2 pi of K (360: one per degree).
+    :return: a ControlHistory of one arc, accelerations in RTN [m/s^2], flown to the
+        solution's final time.
+    """
+    geometry = solution.trajectory.geometry
+    revolutions = (geometry.kf - geometry.k0) / (2.0 * math.pi)
+    count = max(SPLINE_DEGREE + 1, int(math.ceil(samples_per_revolution * revolutions)) + 1)
+    history = solution.profile_at(np.linspace(geometry.k0, geometry.kf, count))
+    return control_from_acceleration(history.time_s, history.accel_rtn_m_s2)
+
+
+def _rtn_to_inertial(r, v, a_rtn):
+    """Rotate an RTN vector to the inertial frame with the RTN basis of (r, v)."""
+    x, y, z = r
+    hx = y * v[2] - z * v[1]
+    hy = z * v[0] - x * v[2]
+    hz = x * v[1] - y * v[0]
+    r_norm = math.sqrt(x * x + y * y + z * z)
+    h_norm = math.sqrt(hx * hx + hy * hy + hz * hz)
+    ux, uy, uz = x / r_norm, y / r_norm, z / r_norm
+    nx, ny, nz = hx / h_norm, hy / h_norm, hz / h_norm
+    tx, ty, tz = ny * uz - nz * uy, nz * ux - nx * uz, nx * uy - ny * ux
+    a_r, a_t, a_n = a_rtn
+    return np.array([a_r * ux + a_t * tx + a_n * nx,
+                     a_r * uy + a_t * ty + a_n * ny,
+                     a_r * uz + a_t * tz + a_n * nz])
+
+
+def _kepler_rhs(t, y):
+    r = y[:3]
+    r_norm = math.sqrt(r @ r)
+    rates = np.zeros_like(y)
+    rates[:3] = y[3:6]
+    rates[3:6] = -r / r_norm ** 3
+    return rates
+
+
+def _thrust_rhs(spline, has_mass, exhaust_velocity):
+    def rhs(t, y):
+        rates = _kepler_rhs(t, y)
+        vector = spline(t)
+        if has_mass:
+            rates[6] = -math.sqrt(vector @ vector) / exhaust_velocity
+            vector = vector / y[6]
+        rates[3:6] += _rtn_to_inertial(y[:3], y[3:6], vector)
+        return rates
+    return rhs
+
+
+def _segments(control, units):
+    """Yield (t0, t1, rhs) in TU: the thrust arcs and the coasts around them."""
+    time_unit = units.time_s
+    scale = units.force_n if control.has_mass else units.acceleration_m_s2
+    exhaust_velocity = (control.exhaust_velocity_m_s / units.velocity_m_s
+                        if control.has_mass else None)
+    now, end = 0.0, control.duration_s / time_unit
+    for arc in control.arcs:
+        t = np.asarray(arc.time_s, dtype=float) / time_unit
+        if t[0] > now:
+            yield now, t[0], _kepler_rhs
+        spline = make_interp_spline(t, np.asarray(arc.rtn, dtype=float) / scale,
+                                    k=SPLINE_DEGREE, axis=0)
+        yield t[0], min(t[-1], end), _thrust_rhs(spline, control.has_mass, exhaust_velocity)
+        now = t[-1]
+    if end > now:
+        yield now, end, _kepler_rhs
+
+
+def propagate_cartesian(control, units, r0, v0, rtol=RTOL, atol=ATOL):
+    """
+    Fly a ControlHistory from (r0 [DU], v0 [DU/TU]) in Cartesian coordinates with DOP853.
+
+    :return: (state, evaluations): state = (r [DU], v [DU/TU]) or (r, v, m [m0]) at the end.
+    """
+    state = np.concatenate([r0, v0, [1.0] if control.has_mass else []])
+    evaluations = 0
+    for t0, t1, rhs in _segments(control, units):
+        if t1 <= t0:
+            continue
+        result = solve_ivp(rhs, (t0, t1), state, method='DOP853', rtol=rtol, atol=atol)
+        if not result.success:
+            raise RuntimeError(f'certificate propagation failed at t = {result.t[-1]:g} TU: '
+                               f'{result.message}')
+        state = result.y[:, -1]
+        evaluations += result.nfev
+    return state, evaluations
+
+
+def wrap_angle(angle):
+    """Wrap an angle [rad] to (-pi, pi]."""
+    return math.pi - (math.pi - angle) % (2.0 * math.pi)
+
+
+def certify_control(control, units, initial_mee, target_elements, final_longitude_rad,
+                    rtol=RTOL, atol=ATOL):
+    """
+    Re-propagate a control history and measure its terminal errors against a target.
+
+    :param control: the ControlHistory to fly.
+    :param units: CanonicalUnits of the transfer.
+    :param initial_mee: departure (p [DU], ex, ey, ix, iy, L [rad]).
+    :param target_elements: target (p [DU], ex, ey, ix, iy).
+    :param final_longitude_rad: target true longitude at arrival (unwrapped) [rad].
+    :return: a Certificate.
+    """
+    r0, v0 = elements.mee_to_cartesian(np.asarray(initial_mee, dtype=float), 1.0)
+    state, evaluations = propagate_cartesian(control, units, r0, v0, rtol, atol)
+    final = elements.cartesian_to_mee(state[:3], state[3:6], 1.0)
+    longitude_error = wrap_angle(final[5] - final_longitude_rad)
+    final[5] = final_longitude_rad + longitude_error
+    errors = {name: abs(float(final[i] - target_elements[i]))
+              for i, name in enumerate(ELEMENT_NAMES)}
+    mass = float(state[6]) * units.mass_kg if control.has_mass else None
+    return Certificate(errors, max(errors.values()), longitude_error, control.duration_s,
+                       mass, final, evaluations)
+
+
+def certify_solution(solution, samples_per_revolution=SAMPLES_PER_REVOLUTION, rtol=RTOL,
+                     atol=ATOL):
+    """
+    Certify a power-limited Solution: fly its sampled acceleration history to the target.
+
+    :return: a Certificate (element errors against the target orbit, true longitude error
+        against Kf, time of flight).
+    """
+    if solution.spec.problem != 'power_limited':
+        raise NotImplementedError(
+            f'no control sampler for problem {solution.spec.problem}: build a ControlHistory '
+            '(control_from_thrust_arcs) and call certify_control')
+    geometry = solution.trajectory.geometry
+    control = sample_power_limited_control(solution, samples_per_revolution)
+    initial = np.concatenate([geometry.x0[:5], [geometry.k0]])
+    return certify_control(control, solution.spec.units, initial, geometry.xf[:5],
+                           geometry.kf, rtol, atol)
