@@ -107,18 +107,49 @@ class ConstantThrustProblem:
         jac = phi[np.ix_(index, self.free)]
         return final[index], jac, phi[index, 7]
 
+    def terminal(self, z, tau):
+        """Return the terminal values y alone, without variational equations (cheaper)."""
+        g = self.geometry
+        ta, _ = integrators.constant_thrust_extremal(
+            self.spec.solver['integrator_tolerance'], self.form, self.regularised)
+        state0 = self.initial_state(self.full_costates(z))
+        reset(ta, np.append(state0, 0.0), 0.0 if self.regularised else g.k0,
+              self.parameters(tau))
+        if self.regularised:
+            outcome = ta.propagate_until(S_LIMIT, max_steps=g.max_steps)
+            if int(outcome[0]) != -1:
+                raise integrators.IntegrationError(
+                    f'fuel-optimal propagation ended with {outcome[0]} before K = Kf')
+        else:
+            integrators.check_outcome(ta.propagate_until(g.kf, max_steps=g.max_steps),
+                                      'minimum-time propagation')
+        return ta.state[g.free + [13]].copy()
+
     def system(self):
         """Return the continuation system: f = y - y_target with df/dz and df/dtau."""
-        size = len(self.free)
+        return _FixedTargetSystem(self)
 
-        def evaluate(z, tau):
-            try:
-                y, jac, y_tau = self.shoot(z, tau)
-            except integrators.IntegrationError:
-                return (np.full(size, np.nan), np.full((size, size), np.nan),
-                        np.full(size, np.nan))
-            return y - self.target, jac, y_tau
-        return evaluate
+
+class _FixedTargetSystem:
+    """Callable (z, tau) -> (f, df/dz, df/dtau) of `continuation`, and its `residual`."""
+
+    def __init__(self, problem):
+        self.problem = problem
+        self.size = len(problem.free)
+
+    def __call__(self, z, tau):
+        try:
+            y, jac, y_tau = self.problem.shoot(z, tau)
+        except integrators.IntegrationError:
+            nan = np.full(self.size, np.nan)
+            return nan, np.full((self.size, self.size), np.nan), nan
+        return y - self.problem.target, jac, y_tau
+
+    def residual(self, z, tau):
+        try:
+            return self.problem.terminal(z, tau) - self.problem.target
+        except integrators.IntegrationError:
+            return np.full(self.size, np.nan)
 
 
 def stages(spec):

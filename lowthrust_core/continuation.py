@@ -56,6 +56,7 @@ class ContinuationResult:
     steps: int
     rejected_steps: int
     evaluations: int
+    residual_evaluations: int = 0
 
 
 class _Tracker:
@@ -67,6 +68,7 @@ class _Tracker:
         self.cancel = cancel
         self.started = time.perf_counter()
         self.evaluations = 0
+        self.residual_evaluations = 0
 
     def elapsed_s(self):
         return time.perf_counter() - self.started
@@ -79,19 +81,35 @@ class _Tracker:
         self.evaluations += 1
         return self.system(z, tau)
 
+    def residual(self, z, tau):
+        """Evaluate f alone through the system's cheaper `residual`, when it has one."""
+        if self.cancel is not None and self.cancel():
+            raise Cancelled()
+        self.residual_evaluations += 1
+        return self.system.residual(z, tau)
 
-def newton(evaluate, z, tau, tolerance, max_iterations):
+
+def _max_abs(f):
+    return float(np.max(np.abs(f))) if np.all(np.isfinite(f)) else np.inf
+
+
+def newton(evaluate, z, tau, tolerance, max_iterations, residual_only=None):
     """
     Newton iterations on f(., tau) from z.
 
     Returns (converged, z, f, J, f_tau, iterations). J and f_tau are those at the returned z.
     Iterations stop when max|f| <= tolerance, when the residual stops contracting, or when
     the system evaluation fails (non-finite values).
+
+    With `residual_only` (a cheaper callable (z, tau) -> f, without derivatives) each Newton
+    update is first checked by it: when it already meets the tolerance the iteration ends
+    there, and J, f_tau are those of the previous point (accurate enough for the next
+    predictor), which saves one propagation of the variational equations per step.
     """
     previous = np.inf
+    f, jac, f_tau = evaluate(z, tau)
     for iteration in range(max_iterations + 1):
-        f, jac, f_tau = evaluate(z, tau)
-        residual = np.max(np.abs(f)) if np.all(np.isfinite(f)) else np.inf
+        residual = _max_abs(f)
         if residual <= tolerance:
             return True, z, f, jac, f_tau, iteration
         if not np.isfinite(residual) or residual > CONTRACTION * previous and iteration > 1:
@@ -100,6 +118,11 @@ def newton(evaluate, z, tau, tolerance, max_iterations):
             break
         previous = residual
         z = z - np.linalg.lstsq(jac, f, rcond=None)[0]
+        if residual_only is not None:
+            f_cheap = residual_only(z, tau)
+            if _max_abs(f_cheap) <= tolerance:
+                return True, z, f_cheap, jac, f_tau, iteration + 1
+        f, jac, f_tau = evaluate(z, tau)
     return False, z, f, jac, f_tau, iteration
 
 
@@ -124,7 +147,9 @@ def continue_to_one(system, z0, settings, progress=None, cancel=None):
 
     def result(converged, status, message):
         return ContinuationResult(z, tau, converged, status, message, residual, jac, steps,
-                                  rejected, evaluate.evaluations)
+                                  rejected, evaluate.evaluations, evaluate.residual_evaluations)
+
+    cheap = evaluate.residual if hasattr(system, 'residual') else None
 
     try:
         ok, z, f, jac, f_tau, _ = newton(evaluate, z, 0.0, settings.corrector_tolerance,
@@ -140,7 +165,7 @@ def continue_to_one(system, z0, settings, progress=None, cancel=None):
             tangent = -np.linalg.lstsq(jac, f_tau, rcond=None)[0]
             z_guess = z + (target - tau) * tangent
             ok, z_new, f_new, jac_new, f_tau_new, iterations = newton(
-                evaluate, z_guess, target, tolerance, settings.max_newton_iterations)
+                evaluate, z_guess, target, tolerance, settings.max_newton_iterations, cheap)
             if not ok:
                 rejected += 1
                 step *= SHRINK
@@ -157,7 +182,8 @@ def continue_to_one(system, z0, settings, progress=None, cancel=None):
                 progress(tau, residual, steps)
             if tau == 1.0:
                 return result(True, 'converged',
-                              f'converged in {steps} steps, {evaluate.evaluations} evaluations')
+                              f'converged in {steps} steps, {evaluate.evaluations} evaluations '
+                              f'(+{evaluate.residual_evaluations} residual-only)')
             if iterations <= EASY_ITERATIONS:
                 step *= GROWTH
     except Cancelled:

@@ -69,23 +69,49 @@ class PowerLimitedProblem:
         sensitivities = ta.state[12:12 + 36].reshape(6, 6)
         return ta.state[:6][g.free].copy(), sensitivities[np.ix_(g.free, g.free)].copy()
 
+    def terminal(self, z):
+        """Return the terminal elements y(z) alone (no variational equations: cheaper)."""
+        g = self.geometry
+        ta = integrators.power_limited_extremal(self.spec.solver['integrator_tolerance'])
+        reset(ta, np.concatenate([g.x0, self.full_costates(z), [0.0, 0.0]]), g.k0,
+              [self.sigma])
+        check_outcome(ta.propagate_until(g.kf, max_steps=g.max_steps),
+                      'power-limited propagation')
+        return ta.state[:6][g.free].copy()
+
     def homotopy(self, z_start):
         """
         Build the continuation system f(z, tau) = y(z) - [y~ + tau (y_f - y~)], y~ = y(z_start).
 
-        Returns the callable (z, tau) -> (f, df/dz, df/dtau) of `continuation`.
+        The start solves tau = 0 by construction (method.md section 5). The system is a
+        callable (z, tau) -> (f, df/dz, df/dtau) of `continuation`, with a cheaper
+        `residual(z, tau)`.
         """
-        y_start, _ = self.shoot(z_start)
-        delta = self.geometry.xf[self.geometry.free] - y_start
+        return _TargetHomotopy(self, z_start)
 
-        def system(z, tau):
-            try:
-                y, jac = self.shoot(z)
-            except integrators.IntegrationError:
-                nan = np.full(len(z), np.nan)
-                return nan, np.full((len(z), len(z)), np.nan), -delta
-            return y - (y_start + tau * delta), jac, -delta
-        return system
+
+class _TargetHomotopy:
+    """The power-limited continuation system of `PowerLimitedProblem.homotopy`."""
+
+    def __init__(self, problem, z_start):
+        self.problem = problem
+        self.y_start, _ = problem.shoot(z_start)
+        self.delta = problem.geometry.xf[problem.geometry.free] - self.y_start
+
+    def __call__(self, z, tau):
+        try:
+            y, jac = self.problem.shoot(z)
+        except integrators.IntegrationError:
+            nan = np.full(len(z), np.nan)
+            return nan, np.full((len(z), len(z)), np.nan), -self.delta
+        return y - (self.y_start + tau * self.delta), jac, -self.delta
+
+    def residual(self, z, tau):
+        try:
+            y = self.problem.terminal(z)
+        except integrators.IntegrationError:
+            return np.full(len(z), np.nan)
+        return y - (self.y_start + tau * self.delta)
 
 
 class PowerLimitedTrajectory:

@@ -27,7 +27,8 @@ class _Run:
         self.spec = spec
         self.started = time.perf_counter()
         self.compiled = sum(integrators.COMPILE_SECONDS.values())
-        self.stats = {'continuation_steps': 0, 'rejected_steps': 0, 'propagations': 0}
+        self.stats = {'continuation_steps': 0, 'rejected_steps': 0, 'propagations': 0,
+                      'residual_propagations': 0}
         self.stages = []
 
     def remaining_s(self):
@@ -37,6 +38,7 @@ class _Run:
         self.stats['continuation_steps'] += result.steps
         self.stats['rejected_steps'] += result.rejected_steps
         self.stats['propagations'] += result.evaluations + 1
+        self.stats['residual_propagations'] += result.residual_evaluations
         self.stats['integrator_steps_last'] = int(problem.last_steps)
         self.stages.append({'stage': label, 'status': result.status, 'tau': float(result.tau),
                             'steps': result.steps, 'propagations': result.evaluations + 1,
