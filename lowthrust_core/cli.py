@@ -74,6 +74,10 @@ def format_summary(summary):
         value = summary[key]
         text = 'n/a' if value is None else form.format(value)
         lines.append(f'{label:<{width}}  {text}')
+    for stage in summary.get('stages') or ():
+        lines.append(f'{"stage " + str(stage.get("stage")):<{width}}  '
+                     f'{stage.get("status")}, tau {stage.get("tau")}, '
+                     f'{stage.get("steps")} steps, {stage.get("propagations")} propagations')
     return '\n'.join(lines)
 
 
@@ -84,9 +88,10 @@ class ProgressPrinter:
         self.stream = stream
         self.started = started
 
-    def __call__(self, tau, residual, step):
+    def __call__(self, tau, residual, step, stage=None):
         elapsed = time.perf_counter() - self.started
-        print(f'step {step:3d}  tau {tau:.6f}  residual {residual:.3e}  '
+        label = '' if stage is None else f'{stage}  '
+        print(f'{label}step {step:3d}  tau {tau:.6f}  residual {residual:.3e}  '
               f'elapsed {elapsed:7.2f} s', file=self.stream, flush=True)
 
 

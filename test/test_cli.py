@@ -1,0 +1,107 @@
+"""The command line: python -m lowthrust_core solve FILE.yaml [--set k=v ...] [--json]."""
+
+import io
+import json
+import pathlib
+import subprocess
+import sys
+
+from lowthrust_core import cli
+import pytest
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+SEED_20 = 'config/transfers/seed_om_20rev.yaml'
+REQUIRED_KEYS = ('name', 'problem', 'converged', 'max_residual', 'revolutions',
+                 'time_of_flight_days', 'energy_cost_m2_s3', 'max_acceleration_m_s2',
+                 'final_mass_kg', 'propellant_kg', 'wall_time_s')
+
+
+def run_cli(*args):
+    return subprocess.run([sys.executable, '-m', 'lowthrust_core', *args], cwd=ROOT,
+                          capture_output=True, text=True, timeout=300)
+
+
+def test_solve_json_prints_one_object_and_exits_0():
+    done = run_cli('solve', SEED_20, '--json')
+    assert done.returncode == 0, done.stderr
+    summary = json.loads(done.stdout)  # the whole of stdout is one JSON object
+    assert isinstance(summary, dict)
+    assert done.stdout.strip().count('\n') == 0
+    for key in REQUIRED_KEYS:
+        assert key in summary, key
+    assert summary['name'] == 'seed-om-20rev'
+    assert summary['problem'] == 'power_limited'
+    assert summary['converged'] is True
+    assert summary['max_residual'] <= 1e-9
+    assert summary['revolutions'] == 20
+    assert summary['time_of_flight_days'] > 0.0
+    assert summary['energy_cost_m2_s3'] > 0.0
+    assert 0.0 < summary['final_mass_kg'] < 1000.0
+    assert abs(summary['final_mass_kg'] + summary['propellant_kg'] - 1000.0) < 1e-9
+
+
+@pytest.mark.parametrize('override, field', [
+    ('revolutions=-2', 'revolutions'),
+    ('initial_orbit.apogee_altitude_km=100', 'initial_orbit.apogee_altitude_km'),
+    ('spacecraft.thrust_n=0', 'spacecraft.thrust_n'),
+    ('target_orbit.inclination_deg=.nan', 'target_orbit.inclination_deg'),
+    ('solver.no_such_setting=1', 'solver.no_such_setting'),
+])
+def test_bad_set_exits_non_zero_naming_the_field(override, field):
+    done = run_cli('solve', SEED_20, '--json', '--set', override)
+    assert done.returncode == cli.EXIT_INVALID
+    assert done.stdout == ''
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1
+    assert field in lines[0]
+
+
+def test_missing_file_exits_non_zero():
+    done = run_cli('solve', 'config/transfers/no_such_case.yaml')
+    assert done.returncode == cli.EXIT_INVALID
+    assert 'no_such_case.yaml' in done.stderr
+
+
+def run_in_process(*args):
+    stdout, stderr = io.StringIO(), io.StringIO()
+    status = cli.main(list(args), stdout=stdout, stderr=stderr)
+    return status, stdout.getvalue(), stderr.getvalue()
+
+
+def test_not_converged_exits_1_with_a_one_line_reason():
+    status, out, err = run_in_process('solve', SEED_20, '--json',
+                                      '--set', 'solver.time_budget_s=0.1')
+    assert status == cli.EXIT_NOT_CONVERGED
+    summary = json.loads(out)
+    assert summary['converged'] is False
+    assert summary['status'] == 'time_budget'
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and 'time_budget' in lines[0]
+
+
+def test_human_output_with_progress_on_stderr():
+    status, out, err = run_in_process('solve', SEED_20, '--set', 'revolutions=3')
+    assert status == cli.EXIT_CONVERGED
+    assert 'converged' in out and 'True' in out
+    assert 'time of flight [days]' in out
+    progress = err.strip().splitlines()
+    assert progress and all('tau' in line and 'residual' in line and 'elapsed' in line
+                            for line in progress)
+    assert progress[-1].split('tau ')[1].startswith('1.000000')
+
+
+def test_quiet_silences_progress():
+    status, _, err = run_in_process('solve', SEED_20, '--quiet', '--set', 'revolutions=3')
+    assert status == cli.EXIT_CONVERGED
+    assert err == ''
+
+
+def test_json_safe_replaces_non_finite_numbers():
+    assert cli.json_safe({'a': float('inf'), 'b': [float('nan'), 1.0], 'c': 'x'}) == {
+        'a': None, 'b': [None, 1.0], 'c': 'x'}
+
+
+def test_usage_error_without_command():
+    with pytest.raises(SystemExit) as raised:
+        cli.build_parser().parse_args([])
+    assert raised.value.code == 2
