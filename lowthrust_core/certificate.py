@@ -147,6 +147,32 @@ def sample_power_limited_control(solution, samples_per_revolution=SAMPLES_PER_RE
     return control_from_acceleration(history.time_s, history.accel_rtn_m_s2)
 
 
+def sample_constant_thrust_control(solution, samples_per_revolution=SAMPLES_PER_REVOLUTION):
+    """
+    Sample the bang-bang control of a constant-thrust Solution as thrust-force arcs.
+
+    The throttle is exactly on or off: on between consecutive zeros of the switching function
+    S (`ConstantThrustTrajectory.thrust_arcs`, found by bisection), off elsewhere, whatever
+    the smoothing of the solver. The direction is A/|A| of the solver's extremal, the force
+    the full thrust; the mass is left to the re-propagation.
+
+    :param solution: a Solution of problem fuel_optimal or min_time.
+    :param samples_per_revolution: samples per 2 pi of K inside thrust arcs.
+    :return: a ControlHistory of thrust forces [N] with the mass model of the spacecraft.
+    """
+    craft = solution.spec.spacecraft
+    arcs = []
+    for k_start, k_end in solution.trajectory.thrust_arcs():
+        count = max(SPLINE_DEGREE + 1,
+                    int(math.ceil(samples_per_revolution * (k_end - k_start) / (2 * math.pi))))
+        history = solution.profile_at(np.linspace(k_start, k_end, count + 1))
+        accel = history.accel_rtn_m_s2
+        direction = accel / np.linalg.norm(accel, axis=1)[:, None]
+        arcs.append(ControlArc(history.time_s, craft.thrust_n * direction))
+    duration = solution.profile_at([solution.trajectory.geometry.kf]).time_s[-1]
+    return control_from_thrust_arcs(arcs, duration, craft.exhaust_velocity_m_s, craft.mass_kg)
+
+
 def _rtn_to_inertial(r, v, a_rtn):
     """Rotate an RTN vector to the inertial frame with the RTN basis of (r, v)."""
     x, y, z = r
@@ -256,17 +282,19 @@ def certify_control(control, units, initial_mee, target_elements, final_longitud
 def certify_solution(solution, samples_per_revolution=SAMPLES_PER_REVOLUTION, rtol=RTOL,
                      atol=ATOL):
     """
-    Certify a power-limited Solution: fly its sampled acceleration history to the target.
+    Certify a Solution: fly its sampled control history to the target.
+
+    Power-limited solutions fly their acceleration history; constant-thrust ones their
+    bang-bang thrust arcs with the mass integrated (`sample_constant_thrust_control`).
 
     :return: a Certificate (element errors against the target orbit, true longitude error
-        against Kf, time of flight).
+        against Kf, time of flight, final mass for constant thrust).
     """
-    if solution.spec.problem != 'power_limited':
-        raise NotImplementedError(
-            f'no control sampler for problem {solution.spec.problem}: build a ControlHistory '
-            '(control_from_thrust_arcs) and call certify_control')
     geometry = solution.trajectory.geometry
-    control = sample_power_limited_control(solution, samples_per_revolution)
+    if solution.spec.problem == 'power_limited':
+        control = sample_power_limited_control(solution, samples_per_revolution)
+    else:
+        control = sample_constant_thrust_control(solution, samples_per_revolution)
     initial = np.concatenate([geometry.x0[:5], [geometry.k0]])
     return certify_control(control, solution.spec.units, initial, geometry.xf[:5],
                            geometry.kf, rtol, atol)

@@ -59,6 +59,7 @@ class ConstantThrustProblem:
             spec.solver['integrator_tolerance'], self.form, self.regularised)
         self.target = np.concatenate([self.geometry.xf, [0.0]])[self.rows]
         self.last_steps = 0
+        self.interrupt = integrators.NO_INTERRUPT
 
     def set_stage(self, w0, w1, eps0, eps1, eps_s0, eps_s1):
         """Choose the homotopy path: w = w0 + w1 tau, eps = eps0 + eps1 tau, eps_S."""
@@ -89,15 +90,7 @@ class ConstantThrustProblem:
         sensitivities[7:14, :7] = np.eye(7)
         ta = reset(self.integrator, np.concatenate([state0, sensitivities.ravel()]),
                    0.0 if self.regularised else g.k0, self.parameters(tau))
-        if self.regularised:
-            outcome = ta.propagate_until(S_LIMIT, max_steps=g.max_steps)
-            if int(outcome[0]) != -1:
-                raise integrators.IntegrationError(
-                    f'fuel-optimal propagation ended with {outcome[0]} before K = Kf')
-        else:
-            outcome = ta.propagate_until(g.kf, max_steps=g.max_steps)
-            integrators.check_outcome(outcome, 'minimum-time propagation')
-        self.last_steps = outcome[3]
+        self.last_steps = self._propagate(ta)
         final = ta.state[:n].copy()
         phi = ta.state[n:].reshape(n, n_args)
         if self.regularised:
@@ -115,15 +108,21 @@ class ConstantThrustProblem:
         state0 = self.initial_state(self.full_costates(z))
         reset(ta, np.append(state0, 0.0), 0.0 if self.regularised else g.k0,
               self.parameters(tau))
+        self._propagate(ta)
+        return ta.state[g.free + [13]].copy()
+
+    def _propagate(self, ta):
+        """Propagate a reset integrator to K = Kf (event in s, or end time in K); steps taken."""
+        g = self.geometry
         if self.regularised:
-            outcome = ta.propagate_until(S_LIMIT, max_steps=g.max_steps)
+            outcome = ta.propagate_until(S_LIMIT, max_steps=g.max_steps, callback=self.interrupt)
             if int(outcome[0]) != -1:
                 raise integrators.IntegrationError(
                     f'fuel-optimal propagation ended with {outcome[0]} before K = Kf')
         else:
-            integrators.check_outcome(ta.propagate_until(g.kf, max_steps=g.max_steps),
-                                      'minimum-time propagation')
-        return ta.state[g.free + [13]].copy()
+            outcome = ta.propagate_until(g.kf, max_steps=g.max_steps, callback=self.interrupt)
+            integrators.check_outcome(outcome, 'minimum-time propagation')
+        return outcome[3]
 
     def system(self):
         """Return the continuation system: f = y - y_target with df/dz and df/dtau."""

@@ -158,6 +158,18 @@ def continue_to_one(system, z0, settings, progress=None, cancel=None):
         if not ok:
             return result(False, 'start_failed',
                           f'no solution at tau = 0 (residual {residual:.3e})')
+        if not np.any(f_tau):
+            # The system does not depend on tau (a warm start on the final problem): the
+            # solution at tau = 0 is the one at tau = 1, corrected to the final tolerance.
+            if residual > settings.final_tolerance:
+                ok, z, f, jac, f_tau, _ = newton(evaluate, z, 1.0, settings.final_tolerance,
+                                                 settings.max_newton_iterations, cheap)
+                residual = _max_abs(f)
+            if not ok:
+                return result(False, 'stalled', f'Newton stopped at residual {residual:.3e}')
+            tau, steps = 1.0, 1
+            return result(True, 'converged', f'converged by Newton alone, '
+                          f'{evaluate.evaluations} evaluations')
         while True:
             target = min(1.0, tau + step)
             tolerance = (settings.final_tolerance if target == 1.0

@@ -73,6 +73,32 @@ def power_limited_control():
     return hy.cfunc(list(accel), vars=list(x) + list(lam))
 
 
+class Interrupt:
+    """
+    Step callback of heyoka propagations: stop at a wall-clock deadline or on cancellation.
+
+    Called by the integrator after every step; returning False ends the propagation with
+    taylor_outcome.cb_stop, which `check_outcome` turns into an IntegrationError. So a long
+    propagation cannot overrun the solver's time budget or ignore a cancellation.
+    """
+
+    def __init__(self, deadline=None, cancel=None):
+        self.deadline = deadline
+        self.cancel = cancel
+        self.reason = None
+
+    def __call__(self, integrator):
+        if self.deadline is not None and time.perf_counter() > self.deadline:
+            self.reason = 'time_budget'
+        elif self.cancel is not None and self.cancel():
+            self.reason = 'cancelled'
+        return self.reason is None
+
+
+NO_INTERRUPT = None
+"""Callback value of propagations that may run to their end."""
+
+
 class IntegrationError(RuntimeError):
     """The integrator stopped before the end of the arc (non-finite state or step limit)."""
 

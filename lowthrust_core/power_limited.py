@@ -50,6 +50,7 @@ class PowerLimitedProblem:
         self.sigma = costate_scale(spec)
         self.integrator = integrators.power_limited_variational(
             spec.solver['integrator_tolerance'])
+        self.interrupt = integrators.NO_INTERRUPT
 
     def full_costates(self, z):
         """Six costates from the unknowns z (zeros where the problem is reduced)."""
@@ -63,7 +64,7 @@ class PowerLimitedProblem:
         lam0 = self.full_costates(z)
         ta = reset(self.integrator, integrators.variational_initial_state(g.x0, lam0), g.k0,
                    [self.sigma])
-        outcome = ta.propagate_until(g.kf, max_steps=g.max_steps)
+        outcome = ta.propagate_until(g.kf, max_steps=g.max_steps, callback=self.interrupt)
         check_outcome(outcome, 'power-limited propagation')
         self.last_steps = outcome[3]
         sensitivities = ta.state[12:12 + 36].reshape(6, 6)
@@ -75,8 +76,8 @@ class PowerLimitedProblem:
         ta = integrators.power_limited_extremal(self.spec.solver['integrator_tolerance'])
         reset(ta, np.concatenate([g.x0, self.full_costates(z), [0.0, 0.0]]), g.k0,
               [self.sigma])
-        check_outcome(ta.propagate_until(g.kf, max_steps=g.max_steps),
-                      'power-limited propagation')
+        outcome = ta.propagate_until(g.kf, max_steps=g.max_steps, callback=self.interrupt)
+        check_outcome(outcome, 'power-limited propagation')
         return ta.state[:6][g.free].copy()
 
     def homotopy(self, z_start):

@@ -24,6 +24,8 @@ class Solution:
     :ivar costates: initial costates (canonical, solver scaling), length 6 (7 with l_m).
     :ivar trajectory: the extremal sampler of these costates (problem specific).
     :ivar stats: counters and timings (steps, evaluations, integrator steps, wall time [s]).
+    :ivar certificate: for converged constant-thrust solutions, `certificate.Certificate.as_dict`
+        of the bang-bang control flown in Cartesian coordinates in time (else None).
 
     """
 
@@ -36,6 +38,7 @@ class Solution:
     costates: np.ndarray
     trajectory: object
     stats: dict = field(default_factory=dict)
+    certificate: dict = None
 
     def longitudes(self, step_deg):
         """Uniform grid of K [rad] from K0 to Kf with at most step_deg between samples."""
@@ -95,6 +98,8 @@ class Solution:
             'costates': [float(c) for c in self.costates],
             **{key: self.stats[key] for key in sorted(self.stats)},
         }
+        if self.certificate is not None:
+            summary['certificate'] = self.certificate
         if hasattr(self.trajectory, 'thrust_arcs'):
             arcs = self.thrust_arcs()
             summary['thrust_arcs'] = arcs

@@ -1,13 +1,22 @@
 """Entry point of the optimiser: solve a TransferSpec, with progress and cancellation hooks."""
 
+import inspect
+import math
 import time
 
 import numpy as np
 
-from . import continuation, integrators
+from . import certificate, continuation, integrators
 from .constant_thrust import ConstantThrustProblem, ConstantThrustTrajectory, stages
 from .power_limited import PowerLimitedProblem, PowerLimitedTrajectory
 from .solution import Solution
+
+THRUST_SCREEN_FACTOR = 3.0
+"""A constant-thrust transfer is refused at once when the power-limited transfer over the same
+angular range needs an rms acceleration above this multiple of T/m0. The power-limited
+extremal minimises the integral of a^2 dt, which a flyable transfer (|a| <= T/m) can only
+raise; the factor leaves room for a longer flight time and the mass loss. Below it, an
+infeasible transfer ends as a stalled continuation instead."""
 
 
 def continuation_settings(spec, time_budget_s=None):
@@ -23,9 +32,11 @@ def continuation_settings(spec, time_budget_s=None):
 class _Run:
     """Bookkeeping of one solve: wall clock, compile time, counters over all stages."""
 
-    def __init__(self, spec):
+    def __init__(self, spec, cancel):
         self.spec = spec
         self.started = time.perf_counter()
+        self.interrupt = integrators.Interrupt(self.started + spec.solver['time_budget_s'],
+                                               cancel)
         self.compiled = sum(integrators.COMPILE_SECONDS.values())
         self.stats = {'continuation_steps': 0, 'rejected_steps': 0, 'propagations': 0,
                       'residual_propagations': 0}
@@ -66,13 +77,33 @@ def _wrap_progress(progress):
     """Accept progress callbacks of 3 (tau, residual, step) or 4 (+ stage label) arguments."""
     if progress is None:
         return None
+    try:
+        inspect.signature(progress).bind(0.0, 0.0, 0, '')
+    except TypeError:
+        return lambda tau, residual, step, label: progress(tau, residual, step)
+    return progress
 
-    def call(tau, residual, step, label):
-        try:
-            progress(tau, residual, step, label)
-        except TypeError:
-            progress(tau, residual, step)
-    return call
+
+def thrust_screen(spec, trajectory):
+    """
+    Compare the power-limited transfer's rms acceleration with the thruster's T/m0.
+
+    :return: (ratio, message): ratio = a_rms / (T/m0), and a refusal message when the ratio
+        exceeds THRUST_SCREEN_FACTOR (else None).
+    """
+    samples = trajectory.sample(np.linspace(trajectory.geometry.k0, trajectory.geometry.kf,
+                                            max(2, int(360 * spec.revolutions) + 1)))
+    units, craft = spec.units, spec.spacecraft
+    rms = math.sqrt(2.0 * samples['energy'][-1] / samples['t'][-1]) * units.acceleration_m_s2
+    available = craft.thrust_n / craft.mass_kg
+    ratio = rms / available
+    if ratio <= THRUST_SCREEN_FACTOR:
+        return ratio, None
+    return ratio, (f'spacecraft.thrust_n: {craft.thrust_n:g} N cannot make this transfer in '
+                   f'{spec.revolutions:g} revolutions: the power-limited transfer over the same '
+                   f'angular range needs an rms acceleration of {rms:.3e} m/s^2, {ratio:.1f} '
+                   f'times the {available:.3e} m/s^2 the thrust gives at departure (raise the '
+                   f'thrust or the revolutions)')
 
 
 def solve(spec, progress=None, cancel=None, initial_costates=None):
@@ -90,24 +121,40 @@ def solve(spec, progress=None, cancel=None, initial_costates=None):
         its solution for the others.
     :return: A Solution; check `converged`, `status` and `message`.
     """
-    run = _Run(spec)
+    run = _Run(spec, cancel)
     progress = _wrap_progress(progress)
     om_problem = PowerLimitedProblem(spec)
+    om_problem.interrupt = run.interrupt
     free = om_problem.geometry.free
     warm = None if initial_costates is None else np.asarray(initial_costates, dtype=float)
     if spec.problem == 'power_limited' or warm is None or len(warm) == 6:
         z0 = np.zeros(len(free)) if warm is None else warm[free]
-        result = _continue(run, 'power_limited', om_problem, om_problem.homotopy(z0), z0,
-                           progress, cancel)
+        try:
+            system = om_problem.homotopy(z0)
+        except integrators.IntegrationError as error:
+            status = run.interrupt.reason or 'start_failed'
+            return Solution(spec, False, status, f'power_limited stage of {spec.problem}: '
+                            f'{status} before the first step ({error})', math.inf, 0.0,
+                            om_problem.full_costates(z0),
+                            PowerLimitedTrajectory(spec, om_problem.full_costates(z0),
+                                                   om_problem.sigma), run.finish())
+        result = _continue(run, 'power_limited', om_problem, system, z0, progress, cancel)
         costates = om_problem.full_costates(result.z)
         if spec.problem == 'power_limited' or not result.converged:
             trajectory = PowerLimitedTrajectory(spec, costates, om_problem.sigma)
             return Solution(spec, result.converged, result.status,
-                            _prefix('power_limited', spec, result), result.max_residual,
+                            _message('power_limited', spec, result, run), result.max_residual,
                             result.tau if spec.problem == 'power_limited' else 0.0,
                             costates, trajectory, run.finish())
+        om_trajectory = PowerLimitedTrajectory(spec, costates, om_problem.sigma)
+        ratio, refusal = thrust_screen(spec, om_trajectory)
+        run.stats['thrust_screen_ratio'] = ratio
+        if refusal is not None:
+            return Solution(spec, False, 'infeasible', refusal, result.max_residual, 0.0,
+                            np.append(costates, 0.0), om_trajectory, run.finish())
         warm = np.append(costates, 0.0)
     problem = ConstantThrustProblem(spec, om_problem.sigma)
+    problem.interrupt = run.interrupt
     z = warm[problem.free]
     plan = stages(spec)
     if initial_costates is not None and len(initial_costates) == 7:
@@ -120,9 +167,14 @@ def solve(spec, progress=None, cancel=None, initial_costates=None):
             break
         z = result.z
     costates = problem.full_costates(result.z)
-    return Solution(spec, result.converged, result.status, _prefix(label, spec, result),
-                    result.max_residual, result.tau, costates,
-                    ConstantThrustTrajectory(problem, costates), run.finish())
+    solution = Solution(spec, result.converged, result.status,
+                        _message(label, spec, result, run), result.max_residual, result.tau,
+                        costates, ConstantThrustTrajectory(problem, costates), run.finish())
+    if solution.converged:
+        started = time.perf_counter()
+        solution.certificate = certificate.certify_solution(solution).as_dict()
+        solution.stats['certificate_time_s'] = time.perf_counter() - started
+    return solution
 
 
 def _final_problem(path):
@@ -132,7 +184,7 @@ def _final_problem(path):
     return (1.0, 0.0, eps_final, 0.0, eps_s0 + eps_s1 * eps_final ** 2, 0.0)
 
 
-def _prefix(label, spec, result):
+def _message(label, spec, result, run):
     if result.converged:
         return result.message
     return f'{label} stage of {spec.problem}: {result.message}'
