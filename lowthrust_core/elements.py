@@ -57,7 +57,11 @@ def equinoctial_frame(ix, iy):
 
 
 def mee_to_cartesian(mee, mu):
-    """Inertial position and velocity (r, v) from modified equinoctial elements."""
+    """
+    Inertial position and velocity (r, v) from modified equinoctial elements.
+
+    Each element may be an array of n values: r and v are then (3, n) arrays.
+    """
     p, ex, ey, ix, iy, L = mee
     f, g = equinoctial_frame(ix, iy)
     cos_l, sin_l = np.cos(L), np.sin(L)

@@ -75,11 +75,7 @@ def build(units, k, k0, mee_lk, t, accel_rtn, mass, throttle):
     L = k + lk
     a, e, i, raan, argp, _ = elements.mee_to_classical(p, ex, ey, ix, iy, L)
     du = units.length_m
-    positions, velocities = [], []
-    for row, longitude in zip(mee_lk, L):
-        r, v = elements.mee_to_cartesian((*row[:5], longitude), 1.0)
-        positions.append(r)
-        velocities.append(v)
+    positions, velocities = elements.mee_to_cartesian((p, ex, ey, ix, iy, L), 1.0)
     pitch, yaw = steering_angles(accel_rtn)
     accel_si = accel_rtn * units.acceleration_m_s2
     columns = {
@@ -91,5 +87,4 @@ def build(units, k, k0, mee_lk, t, accel_rtn, mass, throttle):
         'a_m': a * du, 'e': e, 'i_rad': i, 'raan_rad': raan, 'arg_perigee_rad': argp,
         'perigee_radius_m': a * (1.0 - e) * du, 'apogee_radius_m': a * (1.0 + e) * du,
     }
-    return Profile(columns, accel_si, np.array(positions) * du,
-                   np.array(velocities) * units.velocity_m_s)
+    return Profile(columns, accel_si, positions.T * du, velocities.T * units.velocity_m_s)
