@@ -185,6 +185,17 @@ def _final_problem(path):
 
 
 def _message(label, spec, result, run):
+    """Say why a solve stopped; for a failure name the stage, and the likely cause."""
     if result.converged:
         return result.message
-    return f'{label} stage of {spec.problem}: {result.message}'
+    if result.status == 'time_budget':
+        reason = (f'solver.time_budget_s = {spec.solver["time_budget_s"]:g} s exhausted at '
+                  f'tau = {result.tau:.6g}')
+    else:
+        reason = result.message
+    message = f'{label} stage of {spec.problem}: {reason}'
+    ratio = run.stats.get('thrust_screen_ratio')
+    if ratio is not None and ratio > 1.0 and result.status != 'cancelled':
+        message += (f'; the power-limited rms acceleration is {ratio:.2f} times T/m0, so '
+                    'spacecraft.thrust_n may be too low for this angular range')
+    return message
