@@ -255,3 +255,24 @@ class ConstantThrustTrajectory:
             else:
                 k_high = middle
         return 0.5 * (k_low + k_high)
+
+    # Sampling in the regularised variable s, for the switching-function figures and
+    # switching.csv of `storage` and `plots` (issue 5); kept apart from the solver's code.
+    def sample_in_s(self, count):
+        """
+        Sample S, the throttle and K uniformly in the regularised variable s (fuel-optimal).
+
+        s is the solver's independent variable, dK/ds = sqrt(S^2 + eps_S), s = 0 at
+        departure; the samples come from the dense output of the extremal.
+
+        :param count: number of samples from s = 0 to the final s (K = Kf), count >= 2.
+        :return: dict of 's', 'k' [rad], 'switching' S and 'throttle' (arrays of count), or
+            None when the extremal is integrated in K (minimum time: no s).
+        """
+        if not self.regularised:
+            return None
+        dense, end = self._propagate()
+        s = np.linspace(0.0, end, count)
+        states = dense(s)
+        switching, throttle, *_ = self._evaluate_outputs(states, states[:, 14])
+        return {'s': s, 'k': states[:, 14], 'switching': switching, 'throttle': throttle}
