@@ -6,15 +6,21 @@ Commands (argparse subcommands; each is one `add_*_command(subparsers)` function
 same way):
 
     solve FILE.yaml [--set key.path=value ...] [--json] [--quiet]
+    sweep FILE.yaml --revolutions|--thrust-n|--isp-s START:STOP:STEP [--set ...] [--out DIR]
+          [--workers N] [--chains M] [--retry-failed] [--quiet]
 
 `solve` reads a transfer specification (the YAML schema of `spec`), applies the overrides,
 solves it and prints the summary: with `--json` exactly one JSON object on stdout (the keys
 of `Solution.summary()`, non-finite numbers as null), otherwise a readable table, with one
 progress line per continuation step on stderr (tau, residual, elapsed time).
 
-Exit status: 0 converged; 1 solved but not converged (the reason on stderr); 2 invalid
-specification or usage (the field named on stderr); 3 the solver failed (the reason on
-stderr); 130 interrupted (Ctrl-C cancels the running solve).
+`sweep` solves a family by natural-parameter continuation (see `sweep`) and writes, in
+`--out DIR` (default the current folder), a CSV, a JSON-lines file of costates and a PNG;
+stdout lists the counts and the files, stderr shows a progress bar. A re-run resumes.
+
+Exit status: 0 converged (every member, for sweep); 1 solved but not converged (the reason
+on stderr); 2 invalid specification or usage (the field named on stderr); 3 the solver failed
+(the reason on stderr); 130 interrupted (Ctrl-C cancels the running solve).
 """
 
 import argparse
@@ -180,7 +186,100 @@ def add_solve_command(subparsers):
     parser.set_defaults(handler=run_solve)
 
 
-COMMANDS = [add_solve_command]
+def run_sweep(args, stdout, stderr):
+    """Handle `sweep`: solve a family along one parameter; return the exit status."""
+    from . import sweep
+    parameter, text = next((name, getattr(args, name)) for name in sweep.PARAMETERS
+                           if getattr(args, name) is not None)
+    try:
+        spec = spec_module.load(args.file, args.overrides)
+        values = sweep.parse_range(text)
+        for value in values:
+            spec_module.parse(sweep.member_dict(spec.as_dict(), sweep.PARAMETERS[parameter][0],
+                                                value))
+    except spec_module.SpecError as error:
+        field = error.field or args.file
+        print(f'error: invalid specification: {field}: {one_line(error.reason)}', file=stderr)
+        return EXIT_INVALID
+    except sweep.SweepError as error:
+        print(f'error: --{parameter.replace("_", "-")}: {one_line(error)}', file=stderr)
+        return EXIT_INVALID
+    except OSError as error:
+        print(f'error: cannot read {args.file}: {one_line(error.strerror or error)}',
+              file=stderr)
+        return EXIT_INVALID
+    if args.workers < 1 or (args.chains is not None and args.chains < 1) \
+            or args.max_halvings < 0:
+        print('error: --workers and --chains must be at least 1, --max-halvings at least 0',
+              file=stderr)
+        return EXIT_INVALID
+    try:
+        result = sweep.run_sweep(spec, parameter, values, out_dir=args.out,
+                                 workers=args.workers, chains=args.chains,
+                                 progress=not args.quiet, retry_failed=args.retry_failed,
+                                 max_halvings=args.max_halvings,
+                                 cold_restart=not args.no_cold_restart, plot=not args.no_plot,
+                                 stream=stderr)
+    except sweep.SweepError as error:
+        print(f'error: {one_line(error)}', file=stderr)
+        return EXIT_INVALID
+    converged = sum(1 for row in result.rows if row['converged'])
+    print(f'{len(values)} members: {converged} converged, {len(result.failed)} failed, '
+          f'{len(values) - len(result.rows)} not solved; {result.solved} solved in this run '
+          f'in {result.wall_time_s:.1f} s', file=stdout)
+    for path in (result.csv_path, result.costates_path, result.plot_path):
+        if path is not None and path.exists():
+            print(path, file=stdout)
+    for row in result.failed:
+        print(f'error: {parameter} {row[parameter]:g} not converged ({row["status"]}): '
+              f'{one_line(row["message"])}', file=stderr)
+    if result.interrupted:
+        print('error: interrupted; re-run the same command to resume', file=stderr)
+        return EXIT_INTERRUPTED
+    if result.error is not None:
+        print(f'error: executor failed: {one_line(result.error)}; re-run to resume',
+              file=stderr)
+        return EXIT_FAILED
+    return EXIT_CONVERGED if result.converged else EXIT_NOT_CONVERGED
+
+
+def add_sweep_command(subparsers):
+    """Register the `sweep` command."""
+    parser = subparsers.add_parser(
+        'sweep', help='solve a family of transfers along revolutions, thrust or Isp',
+        description='Solve a family of transfers by natural-parameter continuation (each '
+                    'converged member warm-starts the next; the step is halved when one '
+                    'fails) and write a CSV, the costates (JSON lines) and a plot. A re-run '
+                    'with the same output resumes.')
+    parser.add_argument('file', metavar='FILE.yaml', help='transfer specification')
+    swept = parser.add_mutually_exclusive_group(required=True)
+    for name, flag, what in (('revolutions', '--revolutions', 'revolutions'),
+                             ('thrust_n', '--thrust-n', 'spacecraft.thrust_n [N]'),
+                             ('isp_s', '--isp-s', 'spacecraft.isp_s [s]')):
+        swept.add_argument(flag, dest=name, metavar='START:STOP:STEP',
+                           help=f'sweep {what}; STOP included when on the grid; or V1,V2,...')
+    parser.add_argument('--set', dest='overrides', action='append', default=[],
+                        metavar='key.path=value',
+                        help='override one key of the specification (as for solve)')
+    parser.add_argument('--out', default='.', metavar='DIR',
+                        help='output folder (default: the current folder)')
+    parser.add_argument('--workers', type=int, default=1, metavar='N',
+                        help='processes solving chains side by side (default 1: this '
+                             'process)')
+    parser.add_argument('--chains', type=int, default=None, metavar='M',
+                        help='contiguous chains the family is split into (default: N)')
+    parser.add_argument('--max-halvings', type=int, default=4, metavar='H',
+                        help='times the step to a failing member is halved (default 4)')
+    parser.add_argument('--no-cold-restart', action='store_true',
+                        help='do not solve cold a member that halving does not reach')
+    parser.add_argument('--retry-failed', action='store_true',
+                        help='on resume, solve again the members recorded as failed')
+    parser.add_argument('--no-plot', action='store_true', help='do not write the PNG')
+    parser.add_argument('--quiet', action='store_true', help='no progress bar on stderr')
+    parser.set_defaults(handler=run_sweep)
+
+
+COMMANDS = [add_solve_command, add_sweep_command]
 """Functions that each register one subcommand; append new ones here."""
 
 

@@ -1,0 +1,184 @@
+"""Trade studies: natural-parameter continuation of a family, failures, resume, executors."""
+
+import concurrent.futures
+import csv
+import dataclasses
+import multiprocessing
+import pathlib
+import subprocess
+import sys
+
+import lowthrust_core as lc
+from lowthrust_core import cli, sweep
+import numpy as np
+import pytest
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+SEED_20 = ROOT / 'config/transfers/seed_om_20rev.yaml'
+VALUES = [3.0, 3.5, 4.0]
+
+
+@pytest.fixture(scope='module')
+def base():
+    return lc.load(SEED_20)
+
+
+def read_csv(path):
+    with open(path, newline='', encoding='utf-8') as stream:
+        return list(csv.DictReader(stream))
+
+
+def test_parse_range_includes_stop_on_the_grid():
+    values = sweep.parse_range('66:76:0.1')
+    assert len(values) == 101
+    assert values[0] == 66.0 and values[-1] == 76.0
+    assert values[3] == 66.3 and values[57] == 71.7
+    assert sweep.parse_range('4:3:-0.5') == [4.0, 3.5, 3.0]
+    assert sweep.parse_range('0.29,0.3') == [0.29, 0.3]
+    assert sweep.parse_range('1:2:0.3') == [1.0, 1.3, 1.6, 1.9]
+
+
+@pytest.mark.parametrize('text', ['1:2', '1:2:0', '2:1:0.5', 'a:b:c', '1,1', ''])
+def test_parse_range_rejects(text):
+    with pytest.raises(sweep.SweepError):
+        sweep.parse_range(text)
+
+
+def test_split_chains_is_contiguous_and_balanced():
+    items = list(range(11))
+    chains = sweep.split_chains(items, 3)
+    assert [len(c) for c in chains] == [4, 4, 3]
+    assert sum(chains, []) == items
+    assert sweep.split_chains(items[:1], 4) == [[0]]
+
+
+def test_three_member_sweep_converges_with_warm_starts(base, tmp_path):
+    result = sweep.run_sweep(base, 'revolutions', VALUES, out_dir=tmp_path, progress=False)
+    assert result.converged
+    assert [row['revolutions'] for row in result.rows] == VALUES
+    cold = [lc.solve(lc.load(SEED_20, [f'revolutions={v}'])) for v in VALUES]
+    for row, solution in zip(result.rows, cold):
+        assert row['converged'] and row['status'] == 'converged'
+        np.testing.assert_allclose(row['final_mass_kg'], solution.summary()['final_mass_kg'],
+                                   rtol=0.0, atol=1e-6)
+    first, *warm = result.rows
+    assert not first['warm_started']
+    assert first['propagations'] == cold[0].stats['propagations']
+    for row, previous, solution in zip(warm, VALUES, cold[1:]):
+        assert row['warm_started'] and row['warm_from'] == previous
+        assert row['propagations'] < solution.stats['propagations'], (
+            row['propagations'], solution.stats['propagations'])
+    rows = read_csv(result.csv_path)
+    assert [float(r['revolutions']) for r in rows] == VALUES
+    assert tuple(rows[0]) == sweep.csv_columns('revolutions')
+    assert result.costates_path.exists()
+    assert result.plot_path.exists() and result.plot_path.stat().st_size > 1000
+
+
+@pytest.mark.parametrize('mode', ['not_converged', 'raises'])
+def test_failed_member_leaves_the_others_and_the_csv(base, tmp_path, monkeypatch, mode):
+    real_solve = lc.solver.solve
+    calls = []
+
+    def solve(spec, **kwargs):
+        calls.append(spec.revolutions)
+        if spec.revolutions != 3.5:
+            return real_solve(spec, **kwargs)
+        if mode == 'raises':
+            raise RuntimeError('injected failure')
+        return dataclasses.replace(real_solve(spec, **kwargs), converged=False,
+                                   status='stalled', message='injected stall')
+
+    monkeypatch.setattr(sweep.solver, 'solve', solve)
+    result = sweep.run_sweep(base, 'revolutions', VALUES, out_dir=tmp_path, progress=False,
+                             max_halvings=2)
+    assert not result.converged
+    good, bad, after = result.rows
+    assert good['converged'] and after['converged']
+    assert not bad['converged'] and bad['status'] == 'failed'
+    assert bad['final_mass_kg'] is None
+    assert ('injected failure' if mode == 'raises' else 'injected stall') in bad['message']
+    assert 'warm at 3.5' in bad['message']
+    assert 'cold at 3.5' in bad['message']
+    # Halving reached 3.25 and 3.375 before giving up; the next member starts from there.
+    assert bad['intermediate_members'] == 2
+    assert calls.count(3.5) == 4  # warm, after 3.25, after 3.375, cold
+    assert after['warm_started'] and after['warm_from'] == 3.375
+    rows = read_csv(result.csv_path)
+    assert [r['converged'] for r in rows] == ['True', 'False', 'True']
+    assert [len(r) for r in rows] == [len(sweep.csv_columns('revolutions'))] * 3
+
+
+def test_invalid_member_is_recorded_and_the_chain_goes_on(base, tmp_path):
+    result = sweep.run_sweep(base, 'thrust_n', [0.29, -1.0, 0.35], out_dir=tmp_path,
+                             progress=False, plot=False)
+    assert [row['status'] for row in result.rows] == ['converged', 'invalid', 'converged']
+    assert 'spacecraft.thrust_n' in result.rows[1]['message']
+    assert result.rows[2]['warm_from'] == 0.29
+    assert result.rows[2]['final_mass_kg'] != result.rows[0]['final_mass_kg']
+
+
+def test_resume_skips_members_already_done(base, tmp_path, monkeypatch):
+    first = sweep.run_sweep(base, 'revolutions', VALUES[:2], out_dir=tmp_path, progress=False,
+                            plot=False)
+    assert first.converged and first.solved == 2
+    solved = []
+    real_solve = lc.solver.solve
+    monkeypatch.setattr(sweep.solver, 'solve',
+                        lambda spec, **kw: solved.append(spec.revolutions)
+                        or real_solve(spec, **kw))
+    again = sweep.run_sweep(base, 'revolutions', VALUES, out_dir=tmp_path, progress=False,
+                            plot=False)
+    assert again.converged and again.solved == 1
+    assert solved == [4.0]
+    assert again.rows[2]['warm_started'] and again.rows[2]['warm_from'] == 3.5
+    assert again.rows[:2] == first.rows
+    assert len(read_csv(again.csv_path)) == 3
+    # Another specification (a different tolerance) does not match: solved again.
+    other = sweep.run_sweep(base.with_solver(residual_tolerance=1e-9), 'revolutions',
+                            VALUES[:1], out_dir=tmp_path, progress=False, plot=False)
+    assert other.solved == 1
+    assert len(read_csv(other.csv_path)) == 4
+
+
+@pytest.mark.parametrize('kind', ['threads', 'processes'])
+def test_any_executor_gives_the_same_family(base, tmp_path, kind):
+    values = [3.0, 3.5, 4.0, 4.5]
+    if kind == 'threads':
+        executor = concurrent.futures.ThreadPoolExecutor(max_workers=2)
+    else:
+        executor = concurrent.futures.ProcessPoolExecutor(
+            max_workers=2, mp_context=multiprocessing.get_context('spawn'))
+    with executor:
+        result = sweep.run_sweep(base, 'revolutions', values, out_dir=tmp_path / kind,
+                                 executor=executor, chains=2, progress=False, plot=False)
+    serial = sweep.run_sweep(base, 'revolutions', values, out_dir=tmp_path / 'serial',
+                             progress=False, plot=False)
+    assert result.converged and serial.converged
+    assert [row['chain'] for row in result.rows] == [0, 0, 1, 1]
+    assert [row['warm_started'] for row in result.rows] == [False, True, False, True]
+    np.testing.assert_allclose([row['final_mass_kg'] for row in result.rows],
+                               [row['final_mass_kg'] for row in serial.rows], rtol=0.0,
+                               atol=1e-6)
+
+
+def test_cli_sweep_writes_the_files_and_exits_0(tmp_path):
+    done = subprocess.run([sys.executable, '-m', 'lowthrust_core', 'sweep', str(SEED_20),
+                           '--revolutions', '3:4:0.5', '--out', str(tmp_path)], cwd=ROOT,
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == cli.EXIT_CONVERGED, done.stderr
+    assert '3 members: 3 converged, 0 failed' in done.stdout
+    assert '3/3 members' in done.stderr
+    stem = tmp_path / 'seed-om-20rev_sweep_revolutions'
+    for suffix in ('.csv', '.jsonl', '.png'):
+        assert stem.with_suffix(suffix).exists(), suffix
+    assert len(read_csv(stem.with_suffix('.csv'))) == 3
+
+
+@pytest.mark.parametrize('args', [['--revolutions', '3:4'], ['--thrust-n', '0.2,-1'],
+                                  ['--revolutions', '3:4:1', '--set', 'problem=x']])
+def test_cli_sweep_rejects_bad_requests(tmp_path, args):
+    out = cli.main(['sweep', str(SEED_20), *args, '--out', str(tmp_path)],
+                   stdout=sys.stdout, stderr=sys.stderr)
+    assert out == cli.EXIT_INVALID
+    assert not list(tmp_path.iterdir())
