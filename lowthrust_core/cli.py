@@ -6,6 +6,9 @@ Commands (argparse subcommands; each is one `add_*_command(subparsers)` function
 same way):
 
     solve FILE.yaml [--set key.path=value ...] [--json] [--quiet]
+          [--save DIR [--plots]] [--warm-start DIR]
+    load DIR [--json] [--certify]
+    plot DIR
     sweep FILE.yaml --revolutions|--thrust-n|--isp-s START:STOP:STEP [--set ...] [--out DIR]
           [--workers N] [--chains M] [--retry-failed] [--quiet]
 
@@ -21,6 +24,13 @@ stdout lists the counts and the files, stderr shows a progress bar. A re-run res
 Exit status: 0 converged (every member, for sweep); 1 solved but not converged (the reason
 on stderr); 2 invalid specification or usage (the field named on stderr); 3 the solver failed
 (the reason on stderr); 130 interrupted (Ctrl-C cancels the running solve).
+
+Solution files (`storage`): `solve --save DIR` also writes summary.json, profile.csv,
+spec.yaml and costates.json (switching.csv for fuel-optimal) into DIR, and with `--plots`
+the figures of `plots`; `solve --warm-start DIR` starts from the costates saved in DIR.
+`load DIR` prints the saved summary (`--json`: summary.json on one line; `--certify`: also
+flies the control of profile.csv to the target); `plot DIR` writes the PNG figures into DIR.
+Both exit 0, or 2 when DIR is not a readable solution directory (3 when it cannot be written).
 """
 
 import argparse
@@ -30,7 +40,7 @@ import signal
 import sys
 import time
 
-from . import solver, spec as spec_module
+from . import solver, spec as spec_module, storage
 
 EXIT_CONVERGED = 0
 EXIT_NOT_CONVERGED = 1
@@ -142,11 +152,23 @@ def run_solve(args, stdout, stderr):
         print(f'error: cannot read {args.file}: {one_line(error.strerror or error)}',
               file=stderr)
         return EXIT_INVALID
+    warm = None
+    if args.plots and args.save is None:
+        print('error: --plots needs --save DIR', file=stderr)
+        return EXIT_INVALID
+    if args.warm_start is not None:
+        try:
+            warm = storage.load(args.warm_start).costates
+        except (OSError, storage.SolutionFileError) as error:
+            print(f'error: cannot warm-start from {args.warm_start}: {one_line(error)}',
+                  file=stderr)
+            return EXIT_INVALID
     started = time.perf_counter()
     progress = None if args.json or args.quiet else ProgressPrinter(stderr, started)
     try:
         with InterruptFlag() as interrupted:
-            solution = solver.solve(spec, progress=progress, cancel=interrupted)
+            solution = solver.solve(spec, progress=progress, cancel=interrupted,
+                                    initial_costates=warm)
             summary = json_safe(solution.summary())
     except KeyboardInterrupt:
         print('error: interrupted', file=stderr)
@@ -158,6 +180,10 @@ def run_solve(args, stdout, stderr):
         print(json.dumps(summary, allow_nan=False), file=stdout)
     else:
         print(format_summary(summary), file=stdout)
+    if args.save is not None:
+        failed = save_solution(solution, summary, args, stdout, stderr)
+        if failed is not None:
+            return failed
     if summary['converged']:
         return EXIT_CONVERGED
     if interrupted.raised:
@@ -183,6 +209,13 @@ def add_solve_command(subparsers):
                         help='print exactly one JSON object on stdout (no progress lines)')
     parser.add_argument('--quiet', action='store_true',
                         help='no progress lines on stderr')
+    parser.add_argument('--save', metavar='DIR', default=None,
+                        help='write the solution files (summary.json, profile.csv, spec.yaml, '
+                             'costates.json) into DIR')
+    parser.add_argument('--plots', action='store_true',
+                        help='with --save: also write the PNG figures into DIR')
+    parser.add_argument('--warm-start', metavar='DIR', default=None,
+                        help='start from the costates of the solution saved in DIR')
     parser.set_defaults(handler=run_solve)
 
 
@@ -279,7 +312,104 @@ def add_sweep_command(subparsers):
     parser.set_defaults(handler=run_sweep)
 
 
-COMMANDS = [add_solve_command, add_sweep_command]
+def save_solution(solution, summary, args, stdout, stderr):
+    """Write the files (and figures) of `solve --save`; return EXIT_FAILED if that fails."""
+    from . import plots  # matplotlib is imported only when figures are drawn
+    try:
+        directory = storage.save(solution, args.save, summary=summary)
+        if args.plots:
+            plots.plot_saved(storage.load(directory))
+    except (OSError, storage.SolutionFileError) as error:
+        print(f'error: cannot write {args.save}: {one_line(error)}', file=stderr)
+        return EXIT_FAILED
+    if not args.json:
+        names = sorted(path.name for path in directory.iterdir() if not path.name.startswith('.'))
+        print(f'solution files in {directory}: {", ".join(names)}', file=stdout)
+    return None
+
+
+def _load_saved(directory, stderr):
+    """Read a solution directory for `load` and `plot`; None (and a reason on stderr) if not."""
+    try:
+        return storage.load(directory)
+    except (OSError, storage.SolutionFileError) as error:
+        print(f'error: cannot read solution directory {directory}: {one_line(error)}',
+              file=stderr)
+        return None
+
+
+def run_load(args, stdout, stderr):
+    """Handle `load`: read a solution directory and print its summary; return the exit status."""
+    saved = _load_saved(args.directory, stderr)
+    if saved is None:
+        return EXIT_INVALID
+    summary = dict(saved.summary)
+    flown = None
+    if args.certify:
+        flown = storage.certify_profile(saved).as_dict()
+    if args.json:
+        if flown is not None:
+            summary['profile_certificate'] = flown
+        print(json.dumps(json_safe(summary), allow_nan=False), file=stdout)
+        return EXIT_CONVERGED
+    print(format_summary(summary), file=stdout)
+    profile = saved.profile
+    width = max(len(label) for _, label, _ in SUMMARY_ROWS)
+    rows = [('directory', str(saved.directory)),
+            ('profile samples', f'{len(profile)} ({len(profile.columns)} columns, '
+                                f'{profile.revolutions[-1]:g} revolutions)'),
+            ('costates', ' '.join(f'{c:.12g}' for c in saved.costates))]
+    if flown is not None:
+        rows.append(('profile.csv flown',
+                     f'max element error {flown["max_element_error"]:.3e}, longitude error '
+                     f'{flown["longitude_error_rad"]:.3e} rad'))
+    for label, text in rows:
+        print(f'{label:<{width}}  {text}', file=stdout)
+    return EXIT_CONVERGED
+
+
+def run_plot(args, stdout, stderr):
+    """Handle `plot`: write the PNG figures of a solution directory; return the exit status."""
+    from . import plots  # matplotlib is imported only when figures are drawn
+    saved = _load_saved(args.directory, stderr)
+    if saved is None:
+        return EXIT_INVALID
+    try:
+        written = plots.plot_saved(saved)
+    except OSError as error:
+        print(f'error: cannot write figures into {args.directory}: {one_line(error)}',
+              file=stderr)
+        return EXIT_FAILED
+    for path in written:
+        print(path, file=stdout)
+    return EXIT_CONVERGED
+
+
+def add_load_command(subparsers):
+    """Register the `load` command."""
+    parser = subparsers.add_parser(
+        'load', help='print the summary of a saved solution directory',
+        description='Read a solution directory written by solve --save and print its summary.')
+    parser.add_argument('directory', metavar='DIR', help='solution directory')
+    parser.add_argument('--json', action='store_true',
+                        help='print summary.json as exactly one JSON object on stdout')
+    parser.add_argument('--certify', action='store_true',
+                        help='fly the control of profile.csv to the target and report the '
+                             'terminal errors')
+    parser.set_defaults(handler=run_load)
+
+
+def add_plot_command(subparsers):
+    """Register the `plot` command."""
+    parser = subparsers.add_parser(
+        'plot', help='write the PNG figures of a saved solution directory',
+        description='Draw the figures of a solution directory (control, apsides, eccentricity '
+                    'and inclination, switching function, projections) as PNGs into it.')
+    parser.add_argument('directory', metavar='DIR', help='solution directory')
+    parser.set_defaults(handler=run_plot)
+
+
+COMMANDS = [add_solve_command, add_sweep_command, add_load_command, add_plot_command]
 """Functions that each register one subcommand; append new ones here."""
 
 

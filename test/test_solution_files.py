@@ -1,0 +1,285 @@
+"""
+Solution files, figures and the load / plot commands (issue 5).
+
+Writers and readers: every column of profile.csv is present with its unit in its name and
+reads back exactly (shortest round-trip repr), the columns agree with each other (time in
+days, degrees, apsides, |r| from the elements), spec.yaml and costates.json round-trip.
+Closing the loop: the control rebuilt from profile.csv alone, flown in Cartesian coordinates
+by the certificate, reaches the target as well as the solver's own samples do; a solve
+warm-started from a saved solution converges in at most 3 Newton steps. Figures are drawn
+headless and the CLI is run as a subprocess without a display.
+"""
+
+import json
+import os
+import pathlib
+import subprocess
+import sys
+
+import lowthrust_core as lc
+from lowthrust_core import certificate, cli, continuation, plots, storage
+import numpy as np
+from numpy.testing import assert_allclose, assert_array_equal
+import pytest
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+OM_CASE = ('config/transfers/seed_om_20rev.yaml', ['revolutions=3'])
+OT_CASE = ('config/transfers/seed_ot_20rev.yaml', ['revolutions=5', 'spacecraft.thrust_n=4.0'])
+"""A 3-revolution power-limited case A and a 5-revolution fuel-optimal case C with 4 N
+(four thrust arcs, about 8 s): short enough for the test suite."""
+
+ISSUE_COLUMNS = ('time_s', 'time_days', 'k_rad', 'revolutions', 'pitch_deg', 'yaw_deg',
+                 'throttle', 'acceleration_m_s2', 'mass_kg', 'p_m', 'ex', 'ey', 'ix', 'iy',
+                 'L_rad', 'a_m', 'e', 'i_deg', 'raan_deg', 'arg_perigee_deg',
+                 'perigee_radius_m', 'apogee_radius_m', 'x_m', 'y_m', 'z_m', 'vx_m_s',
+                 'vy_m_s', 'vz_m_s', 'accel_r_m_s2', 'accel_t_m_s2', 'accel_n_m_s2')
+"""The columns issue 5 asks profile.csv for (and the RTN thrust acceleration)."""
+UNIT_SUFFIXES = {'s': '_s', 'day': '_days', 'rad': '_rad', 'deg': '_deg', 'm/s^2': '_m_s2',
+                 'kg': '_kg', 'm': '_m', 'm/s': '_m_s'}
+
+
+@pytest.fixture(scope='module')
+def om_solution():
+    return lc.solve(lc.load(ROOT / OM_CASE[0], OM_CASE[1]))
+
+
+@pytest.fixture(scope='module')
+def ot_solution():
+    solution = lc.solve(lc.load(ROOT / OT_CASE[0], OT_CASE[1]))
+    assert solution.converged, solution.message
+    return solution
+
+
+@pytest.fixture(scope='module')
+def om_saved(om_solution, tmp_path_factory):
+    return storage.load(storage.save(om_solution, tmp_path_factory.mktemp('om')))
+
+
+@pytest.fixture(scope='module')
+def ot_saved(ot_solution, tmp_path_factory):
+    return storage.load(storage.save(ot_solution, tmp_path_factory.mktemp('ot')))
+
+
+def test_profile_header_names_every_column_with_its_unit(om_saved, ot_saved):
+    header = (om_saved.directory / 'profile.csv').read_text().splitlines()[0].split(',')
+    assert header == list(storage.PROFILE_UNITS)
+    for name in ISSUE_COLUMNS:
+        assert name in header, name
+    for name, unit in storage.PROFILE_UNITS.items():
+        if unit != '1':
+            assert name.endswith(UNIT_SUFFIXES[unit]), (name, unit)
+    ot_header = (ot_saved.directory / 'profile.csv').read_text().splitlines()[0].split(',')
+    assert ot_header == list(storage.PROFILE_UNITS) + [storage.SWITCHING_COLUMN]
+
+
+@pytest.mark.parametrize('which', ['om', 'ot'])
+def test_profile_values_read_back_exactly(which, om_solution, ot_solution, om_saved, ot_saved):
+    solution, saved = (om_solution, om_saved) if which == 'om' else (ot_solution, ot_saved)
+    written = storage.profile_columns(solution)
+    assert list(saved.profile.columns) == list(written)
+    for name, values in written.items():
+        assert_array_equal(saved.profile[name], values, err_msg=name)
+    step = np.diff(saved.profile.k_rad)
+    assert_allclose(step, np.radians(storage.PROFILE_STEP_DEG), rtol=1e-9)
+    assert len(saved.profile) == int(360 * solution.spec.revolutions) + 1
+
+
+def test_profile_columns_agree_with_each_other(om_saved):
+    profile = om_saved.profile
+    assert_array_equal(profile.time_days, profile.time_s / 86400.0)
+    assert_allclose(profile.revolutions, (profile.k_rad - profile.k_rad[0]) / (2 * np.pi))
+    assert_allclose(profile.perigee_radius_m, profile.a_m * (1 - profile.e), rtol=1e-14)
+    assert_allclose(profile.apogee_radius_m, profile.a_m * (1 + profile.e), rtol=1e-14)
+    assert_allclose(profile.p_m, profile.a_m * (1 - profile.e ** 2), rtol=1e-12)
+    assert_allclose(profile.e, np.hypot(profile.ex, profile.ey), rtol=1e-14)
+    assert_allclose(np.tan(np.radians(profile.i_deg) / 2), np.hypot(profile.ix, profile.iy),
+                    rtol=1e-12, atol=1e-15)
+    q = 1 + profile.ex * np.cos(profile.L_rad) + profile.ey * np.sin(profile.L_rad)
+    assert_allclose(np.linalg.norm(profile.position_m, axis=1), profile.p_m / q, rtol=1e-12)
+    rtn = profile.accel_rtn_m_s2
+    assert_allclose(np.linalg.norm(rtn, axis=1), profile.acceleration_m_s2, rtol=1e-12)
+    assert_allclose(np.tan(np.radians(profile.pitch_deg)), rtn[:, 0] / rtn[:, 1], rtol=1e-9)
+    assert_allclose(np.sin(np.radians(profile.yaw_deg)), rtn[:, 2] / np.linalg.norm(rtn, axis=1),
+                    rtol=1e-9, atol=1e-15)
+    # The departure row is the initial orbit of the spec (perigee 10 000 km altitude).
+    assert profile.perigee_radius_m[0] == pytest.approx((6371.0 + 10000.0) * 1e3, rel=1e-12)
+    assert profile.i_deg[0] == pytest.approx(30.0, rel=1e-12)
+    assert profile.mass_kg[0] == 1000.0 and np.all(np.diff(profile.mass_kg) < 0)
+
+
+def test_summary_spec_and_costates_round_trip(om_solution, om_saved):
+    assert om_saved.spec == om_solution.spec
+    assert om_saved.summary == cli.json_safe(om_solution.summary())
+    assert_array_equal(om_saved.costates, om_solution.costates)
+    restart = om_saved.restart
+    assert restart['problem'] == 'power_limited' and restart['converged'] is True
+    assert restart['costate_names'] == list(storage.COSTATE_NAMES[:6])
+    assert restart['kf_rad'] == pytest.approx(om_solution.trajectory.geometry.kf, rel=1e-15)
+    assert restart['canonical_units']['length_m'] == om_solution.spec.units.length_m
+
+
+def test_switching_file_is_uniform_in_s_and_matches_the_throttle(ot_solution, ot_saved):
+    table = ot_saved.switching
+    assert table is not None
+    s = table.s_canonical
+    assert_allclose(np.diff(s), s[-1] / (len(s) - 1), rtol=1e-9)
+    assert s[0] == 0.0 and np.all(np.diff(table.k_rad) > 0)
+    geometry = ot_solution.trajectory.geometry
+    assert table.k_rad[0] == pytest.approx(geometry.k0, abs=1e-12)
+    assert table.k_rad[-1] == pytest.approx(geometry.kf, abs=1e-9)
+    switching = table[storage.SWITCHING_COLUMN]
+    clear = np.abs(switching) > 1e-6
+    assert_array_equal((table.throttle > 0.5)[clear], (switching > 0)[clear])
+
+
+def test_om_profile_control_reaches_the_target_as_well_as_the_solver(om_solution, om_saved):
+    solver_flown = certificate.certify_solution(om_solution)
+    csv_flown = storage.certify_profile(om_saved)
+    assert csv_flown.max_element_error <= 1e-9
+    assert csv_flown.max_element_error <= 2 * solver_flown.max_element_error + 1e-12
+    assert abs(csv_flown.longitude_error_rad) <= 1e-9
+    assert csv_flown.final_time_s == pytest.approx(solver_flown.final_time_s, rel=1e-14)
+
+
+def test_ot_profile_thrust_arcs_are_the_solver_switches(ot_solution, ot_saved):
+    exact = np.array(ot_solution.trajectory.thrust_arcs())
+    from_csv = np.array(storage.profile_thrust_arcs(ot_saved.profile))
+    assert exact.shape == from_csv.shape and len(exact) >= 3
+    assert_allclose(from_csv, exact, atol=1e-6)
+
+
+def test_ot_profile_control_reaches_the_target_as_well_as_the_solver(ot_solution, ot_saved):
+    solver_flown = ot_solution.certificate
+    csv_flown = storage.certify_profile(ot_saved)
+    assert csv_flown.max_element_error <= 1e-6
+    assert csv_flown.max_element_error <= 10 * solver_flown['max_element_error']
+    assert csv_flown.final_mass_kg == pytest.approx(solver_flown['final_mass_kg'], abs=1e-4)
+    assert csv_flown.final_mass_kg == pytest.approx(ot_saved.profile.mass_kg[-1], abs=1e-4)
+
+
+@pytest.fixture
+def newton_steps(monkeypatch):
+    """Count the Newton updates of every corrector call of the continuation."""
+    steps = []
+    original = continuation.newton
+
+    def counting(*args, **kwargs):
+        outcome = original(*args, **kwargs)
+        steps.append(outcome[-1])
+        return outcome
+    monkeypatch.setattr(continuation, 'newton', counting)
+    return steps
+
+
+@pytest.mark.parametrize('which', ['om', 'ot'])
+def test_warm_start_from_saved_files_takes_at_most_3_newton_steps(which, om_saved, ot_saved,
+                                                                   newton_steps):
+    saved = om_saved if which == 'om' else ot_saved
+    solution = saved.solve()
+    assert solution.converged, solution.message
+    assert sum(newton_steps) <= 3, newton_steps
+    assert solution.stats['propagations'] <= 6
+    assert solution.max_residual <= saved.spec.solver['residual_tolerance']
+    assert_allclose(solution.costates, saved.costates, rtol=1e-6, atol=1e-9)
+
+
+def test_writes_leave_no_partial_file(om_solution, tmp_path, monkeypatch):
+    storage.save(om_solution, tmp_path)
+    before = {path.name: path.read_bytes() for path in tmp_path.iterdir()}
+    calls = []
+
+    def failing_fsync(descriptor):
+        calls.append(descriptor)
+        if len(calls) == 2:
+            raise OSError('disk full')
+    monkeypatch.setattr(storage.os, 'fsync', failing_fsync)
+    with pytest.raises(OSError):
+        storage.save(om_solution, tmp_path)
+    after = {path.name: path.read_bytes() for path in tmp_path.iterdir()}
+    assert set(after) == set(before)  # no temporary file left behind
+    assert all(after[name] == before[name] for name in after)  # same solution: same bytes
+    storage.load(tmp_path)
+
+
+def test_load_names_the_missing_file(om_saved, tmp_path):
+    for name in ('spec.yaml', 'summary.json', 'profile.csv'):
+        (tmp_path / name).write_bytes((om_saved.directory / name).read_bytes())
+    with pytest.raises(storage.SolutionFileError) as error:
+        storage.load(tmp_path)
+    assert error.value.path.endswith('costates.json')
+
+
+def test_figures_are_written_headless(om_saved, ot_saved, tmp_path):
+    from matplotlib import image
+    om_files = plots.plot_saved(om_saved, tmp_path / 'om')
+    ot_files = plots.plot_saved(ot_saved, tmp_path / 'ot')
+    assert [path.stem for path in om_files] == [
+        name for name in plots.FIGURES if name != 'switching']
+    assert [path.stem for path in ot_files] == list(plots.FIGURES)
+    for path in om_files + ot_files:
+        assert path.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+        height, width, _ = image.imread(path).shape
+        assert width >= 800 and height >= 400, path
+
+
+def run_cli(*args):
+    env = {key: value for key, value in os.environ.items() if key not in ('DISPLAY',
+                                                                          'MPLBACKEND')}
+    return subprocess.run([sys.executable, '-m', 'lowthrust_core', *args], cwd=ROOT, env=env,
+                          capture_output=True, text=True, timeout=300)
+
+
+@pytest.fixture(scope='module')
+def cli_directory(tmp_path_factory):
+    directory = tmp_path_factory.mktemp('cli') / 'om3'
+    done = run_cli('solve', OM_CASE[0], '--set', OM_CASE[1][0], '--save', str(directory),
+                   '--plots', '--json')
+    assert done.returncode == cli.EXIT_CONVERGED, done.stderr
+    return directory, json.loads(done.stdout)
+
+
+def test_cli_solve_save_plots_writes_files_and_keeps_stdout_json(cli_directory):
+    directory, summary = cli_directory
+    names = {path.name for path in directory.iterdir()}
+    assert {'summary.json', 'profile.csv', 'spec.yaml', 'costates.json', 'control.png',
+            'apsides.png', 'eccentricity_inclination.png', 'projections.png'} <= names
+    assert not any(name.startswith('.') for name in names)
+    assert json.loads((directory / 'summary.json').read_text()) == summary
+
+
+def test_cli_load_prints_the_saved_summary(cli_directory):
+    directory, summary = cli_directory
+    done = run_cli('load', str(directory), '--json')
+    assert done.returncode == 0, done.stderr
+    assert json.loads(done.stdout) == summary
+    done = run_cli('load', str(directory), '--certify')
+    assert done.returncode == 0, done.stderr
+    assert 'converged' in done.stdout and 'profile samples' in done.stdout
+    assert '1081 (31 columns, 3 revolutions)' in done.stdout
+    assert 'profile.csv flown' in done.stdout
+
+
+def test_cli_plot_writes_the_figures(cli_directory):
+    directory, _ = cli_directory
+    for path in directory.glob('*.png'):
+        path.unlink()
+    done = run_cli('plot', str(directory))
+    assert done.returncode == 0, done.stderr
+    printed = [pathlib.Path(line) for line in done.stdout.split()]
+    assert [path.name for path in printed] == [
+        'control.png', 'apsides.png', 'eccentricity_inclination.png', 'projections.png']
+    assert all(path.stat().st_size > 10000 for path in printed)
+
+
+def test_cli_warm_start_and_bad_directories(cli_directory, tmp_path):
+    directory, _ = cli_directory
+    done = run_cli('solve', str(directory / 'spec.yaml'), '--warm-start', str(directory),
+                   '--json')
+    assert done.returncode == 0, done.stderr
+    assert json.loads(done.stdout)['propagations'] <= 6
+    for command in ('load', 'plot'):
+        done = run_cli(command, str(tmp_path))
+        assert done.returncode == cli.EXIT_INVALID
+        assert done.stdout == '' and 'spec.yaml' in done.stderr
+    done = run_cli('solve', OM_CASE[0], '--plots')
+    assert done.returncode == cli.EXIT_INVALID and '--save' in done.stderr
