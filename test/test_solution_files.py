@@ -172,8 +172,8 @@ def newton_steps(monkeypatch):
 
 
 @pytest.mark.parametrize('which', ['om', 'ot'])
-def test_warm_start_from_saved_files_takes_at_most_3_newton_steps(which, om_saved, ot_saved,
-                                                                   newton_steps):
+def test_warm_start_from_saved_files_takes_at_most_3_newton_steps(
+        which, om_saved, ot_saved, newton_steps):
     saved = om_saved if which == 'om' else ot_saved
     solution = saved.solve()
     assert solution.converged, solution.message
