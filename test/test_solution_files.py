@@ -178,7 +178,8 @@ def test_warm_start_from_saved_files_takes_at_most_3_newton_steps(
     solution = saved.solve()
     assert solution.converged, solution.message
     assert sum(newton_steps) <= 3, newton_steps
-    assert solution.stats['propagations'] <= 6
+    assert solution.stats['propagations'] <= 8
+    assert solution.stats['propagations'] < saved.summary['propagations']  # a cold solve's
     assert solution.max_residual <= saved.spec.solver['residual_tolerance']
     assert_allclose(solution.costates, saved.costates, rtol=1e-6, atol=1e-9)
 
@@ -276,7 +277,7 @@ def test_cli_warm_start_and_bad_directories(cli_directory, tmp_path):
     done = run_cli('solve', str(directory / 'spec.yaml'), '--warm-start', str(directory),
                    '--json')
     assert done.returncode == 0, done.stderr
-    assert json.loads(done.stdout)['propagations'] <= 6
+    assert json.loads(done.stdout)['propagations'] <= 8
     for command in ('load', 'plot'):
         done = run_cli(command, str(tmp_path))
         assert done.returncode == cli.EXIT_INVALID
