@@ -32,6 +32,7 @@ import math
 import os
 import pathlib
 import platform
+import subprocess
 import sys
 import time
 
@@ -86,7 +87,22 @@ def machine():
         'numpy': np.__version__, 'scipy': scipy.__version__,
         'platform': platform.platform(),
         'date': time.strftime('%Y-%m-%d %H:%M %Z'),
+        'code': code_version(),
     }
+
+
+def code_version():
+    """Return the git commit of the repository and whether lowthrust_core has local edits."""
+    try:
+        commit = subprocess.run(['git', 'rev-parse', '--short', 'HEAD'], cwd=ROOT,
+                                capture_output=True, text=True, timeout=10).stdout.strip()
+        dirty = subprocess.run(['git', 'status', '--porcelain', '--', 'lowthrust_core'],
+                               cwd=ROOT, capture_output=True, text=True, timeout=10).stdout
+    except (OSError, subprocess.SubprocessError):
+        return 'unknown (no git)'
+    if not commit:
+        return 'unknown (not a git checkout)'
+    return commit + (' with local edits in lowthrust_core' if dirty.strip() else '')
 
 
 def load_average():
