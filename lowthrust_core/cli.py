@@ -322,6 +322,10 @@ def save_solution(solution, summary, args, stdout, stderr):
     except (OSError, storage.SolutionFileError) as error:
         print(f'error: cannot write {args.save}: {one_line(error)}', file=stderr)
         return EXIT_FAILED
+    except Exception as error:  # noqa: B902 - a failed sampling becomes a one-line reason
+        print(f'error: cannot sample the solution for {args.save}: {type(error).__name__}: '
+              f'{one_line(error)}', file=stderr)
+        return EXIT_FAILED
     if not args.json:
         names = sorted(path.name for path in directory.iterdir() if not path.name.startswith('.'))
         print(f'solution files in {directory}: {", ".join(names)}', file=stdout)

@@ -431,6 +431,7 @@ def plot_saved(saved, directory=None):
     for name in FIGURES:
         figure = BUILDERS[name](saved)
         if figure is None:
+            (directory / f'{name}.png').unlink(missing_ok=True)  # stale, of another problem
             continue
         written.append(_write_png(figure, directory / f'{name}.png'))
     return written

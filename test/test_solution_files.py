@@ -221,6 +221,8 @@ def test_figures_are_written_headless(om_saved, ot_saved, tmp_path):
         assert path.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
         height, width, _ = image.imread(path).shape
         assert width >= 800 and height >= 400, path
+    plots.plot_saved(om_saved, tmp_path / 'ot')  # no stale figure of the other problem
+    assert not (tmp_path / 'ot' / 'switching.png').exists()
 
 
 def run_cli(*args):
