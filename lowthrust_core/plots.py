@@ -69,7 +69,7 @@ def _style(axes):
 
 def thrust_mask(saved):
     """Return the boolean thrust-on mask of the profile samples (all True when power-limited)."""
-    if saved.problem == 'power_limited':
+    if not saved.constant_thrust:
         return np.ones(len(saved.profile), dtype=bool)
     return saved.profile.throttle > THRUST_ON
 
@@ -152,7 +152,7 @@ def control_figure(saved):
         3, 1 + len(windows), sharey='row', squeeze=False,
         gridspec_kw={'width_ratios': [4.0] + [1.3] * len(windows)}))
     on = thrust_mask(saved)
-    power_limited = saved.problem == 'power_limited'
+    power_limited = not saved.constant_thrust
     if power_limited:
         first_row = profile.acceleration_m_s2 * 1e3
         first_label = 'thrust acceleration [mm/s$^2$]'
@@ -272,7 +272,7 @@ def _shade_thrust(axes, x, on):
 
 def switching_figure(saved):
     """Draw figure (d): switching function S against s and K (constant thrust), else None."""
-    if saved.problem == 'power_limited':
+    if not saved.constant_thrust:
         return None
     profile, spec = saved.profile, saved.spec
     column = storage.SWITCHING_COLUMN
@@ -373,7 +373,7 @@ def projections_figure(saved):
     for key, (title, i, j, first, second) in zip(('xy', 'xz', 'yz'), PROJECTIONS):
         axes = layout[key]
         axes.add_patch(_body_disc(body))
-        if saved.problem != 'power_limited':
+        if saved.constant_thrust:
             axes.plot(coast[:, i], coast[:, j], color=COAST_COLOR, linewidth=width,
                       linestyle='--')
         axes.plot(thrust[:, i], thrust[:, j], color=THRUST_COLOR, linewidth=width)
@@ -389,7 +389,7 @@ def projections_figure(saved):
         _style(axes)
     handles = [Line2D([], [], color=THRUST_COLOR, linewidth=1.5)]
     labels = ['thrust']
-    if saved.problem != 'power_limited':
+    if saved.constant_thrust:
         handles.append(Line2D([], [], color=COAST_COLOR, linewidth=1.5, linestyle='--'))
         labels.append('coast')
     handles += [Line2D([], [], color=TARGET_COLOR, linewidth=1.5),
@@ -400,7 +400,7 @@ def projections_figure(saved):
                f'central body ({spec.body_radius_km:,.0f} km)']
     figure.legend(handles, labels, loc='outside lower center', ncol=len(labels),
                   fontsize=FONT_SIZE)
-    kind = ('continuous thrust (power-limited)' if saved.problem == 'power_limited'
+    kind = ('continuous thrust (power-limited)' if not saved.constant_thrust
             else 'thrust arcs solid, coasts dashed')
     subset = '' if stride == 1 else f'; every {_ordinal(stride)} revolution and the last drawn'
     figure.suptitle(f'{_title(spec)}\ntrajectory in the inertial frame to scale, {kind}'

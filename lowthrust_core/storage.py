@@ -158,6 +158,16 @@ class SavedSolution:
         return self.spec.problem
 
     @property
+    def constant_thrust(self):
+        """
+        Tell whether the profile is that of a constant-thrust extremal (with S and arcs).
+
+        False for power-limited solutions, and for constant-thrust solves that stopped in
+        their power-limited stage.
+        """
+        return SWITCHING_COLUMN in self.profile
+
+    @property
     def converged(self):
         """Tell whether the saved solve converged."""
         return bool(self.restart['converged'])
@@ -221,7 +231,7 @@ def profile_columns(solution, step_deg=PROFILE_STEP_DEG):
         'x_m': position[:, 0], 'y_m': position[:, 1], 'z_m': position[:, 2],
         'vx_m_s': velocity[:, 0], 'vy_m_s': velocity[:, 1], 'vz_m_s': velocity[:, 2],
     }
-    if solution.spec.problem != 'power_limited':
+    if hasattr(solution.trajectory, 'thrust_arcs'):  # a constant-thrust extremal
         columns[SWITCHING_COLUMN] = solution.trajectory.sample(k)['switching']
     return columns
 
@@ -441,7 +451,7 @@ def control_from_profile(saved, gap=1e-3):
     profile, spec = saved.profile, saved.spec
     time_s, k = profile.time_s, profile.k_rad
     accel = profile.accel_rtn_m_s2
-    if spec.problem == 'power_limited':
+    if not saved.constant_thrust:
         return certificate.control_from_acceleration(time_s, accel, time_s[-1])
     direction = accel / np.linalg.norm(accel, axis=1)[:, None]
     time_of_k = CubicSpline(k, time_s)

@@ -202,6 +202,17 @@ def test_writes_leave_no_partial_file(om_solution, tmp_path, monkeypatch):
     storage.load(tmp_path)
 
 
+def test_a_refused_constant_thrust_solve_is_saved_and_drawn_as_power_limited(tmp_path):
+    spec = lc.load(ROOT / OT_CASE[0], ['revolutions=3', 'spacecraft.thrust_n=0.05'])
+    solution = lc.solve(spec)
+    assert solution.status == 'infeasible'
+    saved = storage.load(storage.save(solution, tmp_path))
+    assert not saved.constant_thrust and not saved.converged and saved.switching is None
+    assert len(saved.costates) == 7
+    written = plots.plot_saved(saved)
+    assert 'switching' not in [path.stem for path in written]
+
+
 def test_load_names_the_missing_file(om_saved, tmp_path):
     for name in ('spec.yaml', 'summary.json', 'profile.csv'):
         (tmp_path / name).write_bytes((om_saved.directory / name).read_bytes())
