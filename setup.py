@@ -25,6 +25,9 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
+            'optimiser = lowthrust_ros.entry:optimiser',
+            'request = lowthrust_ros.request_client:main',
+            'main_job = lowthrust_ros.main_job:main',
         ],
     },
 )

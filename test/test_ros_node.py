@@ -1,0 +1,383 @@
+"""
+Integration tests of the lowthrust_optimiser node over DDS (issue 4's acceptance points).
+
+The package is built with colcon into a temporary workspace once (`ros_install`); the
+`optimiser` executable is resolved through the ament index as `ros2 run` does and started
+with the installed params file. Most tests share one node process (`node`), in order; the
+shutdown and main-job tests start their own, each in a domain id of its own. Measured
+numbers are printed (`pytest -s`) as lines starting with MEASURED.
+"""
+
+import json
+import math
+import os
+import signal
+import subprocess
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+import domain_coordinator
+from lowthrust_core.spec import SOLVER_DEFAULTS, SOLVER_LIMITS
+from lowthrust_ros import conversions
+from lowthrust_ros.request_client import OptimiserClient
+from nav_msgs.msg import Path
+import pytest
+from rcl_interfaces.msg import ParameterType
+from ros_fixtures import optimiser_process, ros_install  # noqa: F401 (fixture)
+from trajectory_msgs.msg import JointTrajectory
+
+RADIUS_M = 6371.0e3
+SOLVER = {f'solver.{key}': SOLVER_DEFAULTS[key]
+          for key in ('initial_step', 'min_step', 'max_newton_iterations', 'time_budget_s')}
+"""The solver settings that the tests change, at their defaults (parameters persist)."""
+SHORT = {'name': 'ros-test-3rev', 'revolutions': 3.0, 'sample_step_deg': 10.0, **SOLVER}
+"""A short power-limited transfer: the default orbits (case A) in 3 revolutions."""
+LONG = {'name': 'ros-test-400rev', 'revolutions': 400.0, 'sample_step_deg': 5.0, **SOLVER}
+"""A long one (about a minute of solving) to measure responsiveness, then cancelled."""
+
+
+def measured(what, value):
+    print(f'MEASURED {what}: {value}')
+
+
+@pytest.fixture(scope='module')
+def node(ros_install, tmp_path_factory):  # noqa: F811 (fixture)
+    """One optimiser node shared by the tests of this module that leave it serving."""
+    log = tmp_path_factory.mktemp('node') / 'optimiser.log'
+    with optimiser_process(ros_install, str(log)) as process:
+        yield process
+    print(process.log())
+
+
+def wait_solving(client, request_id, timeout=30.0):
+    return client.wait_for_status(
+        lambda v: v.get('request_id') == request_id and v.get('state') == 'solving', timeout)
+
+
+def test_executable_resolved_through_the_ament_index(node):
+    """`ros2 run lowthrust_ros optimiser`'s lookup finds the colcon-installed executable."""
+    assert node.executable.endswith(os.path.join('lib', 'lowthrust_ros', 'optimiser'))
+    assert os.access(node.executable, os.X_OK)
+    assert node.params_file.endswith(os.path.join('share', 'lowthrust_ros', 'config',
+                                                  'optimiser.yaml'))
+    assert node.process.poll() is None
+
+
+def test_parameters_follow_the_transfer_schema_with_descriptors(node):
+    client = node.client
+    names = client.list_parameters()
+    expected = ['problem', 'revolutions', 'name', 'central_body.mu_km3_s2',
+                'initial_orbit.perigee_altitude_km', 'initial_orbit.apogee_altitude_km',
+                'initial_orbit.inclination_deg', 'initial_orbit.raan_deg',
+                'initial_orbit.arg_perigee_deg', 'initial_orbit.true_longitude_deg',
+                'target_orbit.perigee_altitude_km', 'target_orbit.apogee_altitude_km',
+                'target_orbit.inclination_deg', 'spacecraft.mass_kg', 'spacecraft.thrust_n',
+                'spacecraft.isp_s', 'request_id', 'sample_step_deg', 'trajectory_frame_id']
+    expected += [f'solver.{key}' for key in SOLVER_DEFAULTS]
+    assert set(expected) <= set(names)
+    descriptors = client.describe(expected)
+    assert descriptors['revolutions'].type == ParameterType.PARAMETER_DOUBLE
+    assert descriptors['problem'].type == ParameterType.PARAMETER_STRING
+    assert descriptors['request_id'].type == ParameterType.PARAMETER_STRING
+    assert descriptors['solver.max_newton_iterations'].type == ParameterType.PARAMETER_INTEGER
+    for name in expected:
+        assert descriptors[name].description, name
+        if descriptors[name].type == ParameterType.PARAMETER_DOUBLE:
+            assert '[' in descriptors[name].description, name  # The unit.
+    low, high = SOLVER_LIMITS['integrator_tolerance']
+    tolerance_range = descriptors['solver.integrator_tolerance'].floating_point_range[0]
+    assert (tolerance_range.from_value, tolerance_range.to_value) == (low, high)
+    inclination = descriptors['initial_orbit.inclination_deg'].floating_point_range[0]
+    assert (inclination.from_value, inclination.to_value) == (0.0, 180.0)
+    values = client.get(['sample_step_deg', 'revolutions', 'trajectory_frame_id',
+                         'solver.integrator_tolerance'])
+    assert values == {'sample_step_deg': 5.0, 'revolutions': 20.0,
+                      'trajectory_frame_id': 'earth_inertial',
+                      'solver.integrator_tolerance': SOLVER_DEFAULTS['integrator_tolerance']}
+
+
+def test_short_transfer_publishes_the_four_latched_topics(node):
+    client = node.client
+    diagnostics = []
+    client.node.create_subscription(DiagnosticArray, '/diagnostics', diagnostics.append, 10)
+    started = time.monotonic()
+    response, result = client.request(SHORT, 'short-1', timeout=120.0)
+    measured('short 3-rev request to result [s]', round(time.monotonic() - started, 3))
+    assert response.success, response.message
+    accepted = json.loads(response.message)
+    assert accepted['request_id'] == 'short-1'
+    assert accepted['transfer']['revolutions'] == 3.0
+    assert accepted['transfer']['problem'] == 'power_limited'
+    assert accepted['sample_step_deg'] == 10.0
+    assert result.state == 'succeeded', result.values
+
+    # Status: summary of the CLI JSON, progress seen on the way.
+    summary = result.values
+    assert summary['converged'] is True
+    assert summary['max_residual'] <= 1e-9
+    assert summary['revolutions'] == 3.0
+    for key in ('time_of_flight_days', 'energy_cost_m2_s3', 'max_acceleration_m_s2',
+                'final_mass_kg', 'propellant_kg', 'wall_time_s'):
+        assert key in summary
+    progress = [conversions.status_values(msg) for msg in client.statuses]
+    progress = [v for v in progress if v['request_id'] == 'short-1' and v['state'] == 'solving'
+                and 'tau' in v]
+    assert progress and {'tau', 'max_residual', 'elapsed_s'} <= set(progress[-1])
+    assert [v['tau'] for v in progress] == sorted(v['tau'] for v in progress)
+
+    # Types and layouts.
+    control, elements, path = (result.control_profile, result.osculating_elements,
+                               result.trajectory)
+    assert isinstance(control, JointTrajectory) and isinstance(elements, JointTrajectory)
+    assert isinstance(path, Path)
+    assert list(control.joint_names) == ['pitch', 'yaw', 'throttle']
+    assert list(elements.joint_names) == ['p', 'ex', 'ey', 'ix', 'iy', 'L', 'mass', 'a', 'e',
+                                          'i', 'raan', 'arg_perigee']
+    assert control.header.frame_id == elements.header.frame_id == 'short-1'
+    assert path.header.frame_id == 'earth_inertial'
+    assert control.header.stamp == elements.header.stamp == path.header.stamp
+    count = len(control.points)
+    assert abs(count - (3 * 360 / SHORT['sample_step_deg'] + 1)) <= 1
+    assert len(elements.points) == len(path.poses) == count == summary['samples']
+    times = [conversions.seconds(point.time_from_start) for point in control.points]
+    assert times[0] == 0.0 and all(b > a for a, b in zip(times, times[1:]))
+    assert times == [conversions.seconds(point.time_from_start) for point in elements.points]
+
+    # The last time_from_start is the reported time of flight.
+    tof_s = summary['time_of_flight_days'] * 86400.0
+    measured('last time_from_start - time of flight [s]', times[-1] - tof_s)
+    assert abs(times[-1] - tof_s) < 1e-6
+
+    # Controls in rad, rad, 0..1.
+    for point in control.points:
+        pitch, yaw, throttle = point.positions
+        assert -math.pi <= pitch <= math.pi and -math.pi / 2 <= yaw <= math.pi / 2
+        assert 0.0 <= throttle <= 1.0
+
+    # First and last elements match the requested orbits (SI).
+    def row(point):
+        return dict(zip(elements.joint_names, point.positions))
+
+    first, last = row(elements.points[0]), row(elements.points[-1])
+    rp, ra = RADIUS_M + 10000e3, RADIUS_M + 60000e3
+    a0, e0 = 0.5 * (rp + ra), (ra - rp) / (ra + rp)
+    assert first['a'] == pytest.approx(a0, rel=1e-12)
+    assert first['e'] == pytest.approx(e0, rel=1e-12)
+    assert first['p'] == pytest.approx(a0 * (1 - e0 ** 2), rel=1e-12)
+    assert first['i'] == pytest.approx(math.radians(30.0), abs=1e-12)
+    assert first['raan'] == pytest.approx(0.0, abs=1e-12)
+    assert math.remainder(first['arg_perigee'], 2 * math.pi) == pytest.approx(0.0, abs=1e-12)
+    assert math.remainder(first['L'] - math.radians(150.0), 2 * math.pi) == pytest.approx(
+        0.0, abs=1e-12)
+    assert first['mass'] == pytest.approx(1000.0)
+    geo = RADIUS_M + 35793e3
+    errors = {'a': abs(last['a'] / geo - 1), 'p': abs(last['p'] / geo - 1), 'e': last['e'],
+              'i': last['i'], 'ex': abs(last['ex']), 'ey': abs(last['ey']),
+              'ix': abs(last['ix']), 'iy': abs(last['iy'])}
+    measured('final element errors (relative a, p; absolute e, i, ex, ey, ix, iy)', errors)
+    assert max(errors.values()) < 1e-7
+    assert last['mass'] == pytest.approx(summary['final_mass_kg'], rel=1e-6)
+
+    # The path: inertial positions in m, consistent with the elements.
+    for pose, point in zip(path.poses, elements.points):
+        state = row(point)
+        radius = state['p'] / (1 + state['ex'] * math.cos(state['L'])
+                               + state['ey'] * math.sin(state['L']))
+        position = pose.pose.position
+        assert math.hypot(position.x, position.y, position.z) == pytest.approx(radius,
+                                                                               rel=1e-9)
+        assert pose.header.frame_id == 'earth_inertial'
+
+    # /diagnostics carries the same status.
+    deadline = time.monotonic() + 5.0
+    while time.monotonic() < deadline and not any(
+            status.name == 'lowthrust_optimiser: optimiser' and
+            conversions.status_values(status).get('request_id') == 'short-1'
+            for array in diagnostics for status in array.status):
+        time.sleep(0.1)
+    matching = [status for array in diagnostics for status in array.status
+                if conversions.status_values(status).get('request_id') == 'short-1']
+    assert matching and matching[-1].level == DiagnosticStatus.OK
+
+
+def test_a_late_subscriber_receives_the_latched_result(node):
+    late = OptimiserClient(context=node.context)
+    try:
+        result = late.wait_for_result('short-1', timeout=10.0)
+        assert result.state == 'succeeded'
+        assert result.control_profile.header.frame_id == 'short-1'
+        assert len(result.trajectory.poses) == result.values['samples']
+    finally:
+        late.close()
+
+
+def test_invalid_parameters_are_refused_naming_the_parameter(node):
+    client = node.client
+    before = client.get(['request_id', 'revolutions', 'initial_orbit.perigee_altitude_km'])
+    cases = [
+        ({'initial_orbit.perigee_altitude_km': -100.0}, 'initial_orbit.perigee_altitude_km'),
+        ({'initial_orbit.apogee_altitude_km': 5000.0}, 'initial_orbit.apogee_altitude_km'),
+        ({'spacecraft.mass_kg': 0.0}, 'spacecraft.mass_kg'),
+        ({'revolutions': 'three'}, 'revolutions'),
+        ({'problem': 'teleport'}, 'problem'),
+        ({'solver.max_newton_iterations': 0}, 'solver.max_newton_iterations'),
+        ({'target_orbit.inclination_deg': 200.0}, 'target_orbit.inclination_deg'),
+        ({'spacecraft.warp_factor': 9.0}, 'spacecraft.warp_factor'),
+    ]
+    for change, parameter in cases:
+        values = {'revolutions': 3.0, **change, 'request_id': 'never-set'}
+        started = time.monotonic()
+        result = client.set_atomically(values)
+        latency = time.monotonic() - started
+        assert not result.successful, change
+        assert parameter in result.reason, (change, result.reason)
+        measured(f'refusal of {change}', f'{result.reason!r} in {latency * 1e3:.1f} ms')
+    # All or nothing: not even request_id or revolutions changed.
+    assert client.get(list(before)) == before
+
+    # The stale-request pitfall: the trigger after a refused set must not solve the
+    # previous request (whose id is still set) unknowingly.
+    response = client.optimise()
+    measured('optimise after a refused set', response.message)
+    assert not response.success
+    assert response.message.startswith('stale:') and 'short-1' in response.message
+    assert client.status().values[0].value == 'succeeded'  # Nothing started.
+
+    # An integer for a double parameter is taken as the double.
+    assert client.set_atomically({'revolutions': 3}).successful
+    assert client.get(['revolutions']) == {'revolutions': 3.0}
+
+
+def test_responsive_while_solving_busy_refusal_and_cancel(node):
+    client = node.client
+    response = client.set_atomically({**LONG, 'request_id': 'long-1'})
+    assert response.successful, response.reason
+    assert client.optimise().success
+    wait_solving(client, 'long-1')
+    latencies = []
+    deadline = time.monotonic() + 5.0
+    while time.monotonic() < deadline:
+        started = time.monotonic()
+        values = client.get(['revolutions', 'request_id', 'solver.integrator_tolerance'])
+        latencies.append(time.monotonic() - started)
+        assert values['request_id'] == 'long-1'
+        time.sleep(0.05)
+    latencies.sort()
+    measured('get_parameters during a 400-rev solve [ms] (n, median, max)',
+             (len(latencies), round(latencies[len(latencies) // 2] * 1e3, 1),
+              round(latencies[-1] * 1e3, 1)))
+    assert latencies[-1] < 0.1
+
+    started = time.monotonic()
+    busy = client.optimise()
+    measured('second optimise while solving', f'{busy.message!r} in '
+             f'{(time.monotonic() - started) * 1e3:.1f} ms')
+    assert not busy.success and busy.message.startswith('busy:')
+    # Setting new parameters meanwhile is fine, and still refused as busy.
+    assert client.set_atomically({**SHORT, 'request_id': 'short-2'}).successful
+    assert client.optimise().message.startswith('busy:')
+
+    started = time.monotonic()
+    cancel = client.cancel()
+    assert cancel.success, cancel.message
+    status = client.wait_for_status(
+        lambda v: v.get('request_id') == 'long-1' and v.get('state') != 'solving', 30.0)
+    measured('cancel to status cancelled [s]', round(time.monotonic() - started, 3))
+    assert status['state'] == 'cancelled', status
+    assert not client.cancel().success  # Nothing left to cancel.
+
+    # The queued parameters (short-2) are solved on the next trigger.
+    assert client.optimise().success
+    assert client.wait_for_result('short-2', 120.0).state == 'succeeded'
+
+
+def test_worker_crash_is_reported_and_the_next_request_works(node):
+    client = node.client
+    assert client.set_atomically({**LONG, 'request_id': 'crash-1'}).successful
+    assert client.optimise().success
+    pid = wait_solving(client, 'crash-1')['worker_pid']
+    os.kill(pid, signal.SIGKILL)
+    status = client.wait_for_status(
+        lambda v: v.get('request_id') == 'crash-1' and v.get('state') != 'solving', 10.0)
+    assert status['state'] == 'failed' and 'crashed' in status['status_message'], status
+    started = time.monotonic()
+    response, result = client.request(SHORT, 'after-crash', timeout=120.0)
+    measured('first short request after a worker crash (cold worker) [s]',
+             round(time.monotonic() - started, 3))
+    assert result is not None and result.state == 'succeeded', response.message
+
+
+def test_twenty_bad_or_infeasible_requests_then_a_good_one(node):
+    client = node.client
+    bad = [
+        {'spacecraft.mass_kg': -1.0}, {'initial_orbit.eccentricity': 0.5},
+        {'target_orbit.apogee_altitude_km': 100.0}, {'revolutions': 0.0},
+        {'revolutions': float('nan')}, {'solver.min_step': 0.9},
+        {'central_body.radius_km': -6371.0}, {'problem': ''}, {'sample_step_deg': 0.0},
+        {'initial_orbit.inclination_deg': float('inf')},
+    ]
+    infeasible = [
+        {'revolutions': 0.2},  # Far too few revolutions: the continuation stalls.
+        {'revolutions': 20.0, 'solver.time_budget_s': 0.1},
+        {'solver.max_newton_iterations': 1, 'solver.initial_step': 1.0,
+         'solver.min_step': 0.5},
+    ]
+    outcomes = []
+    started = time.monotonic()
+    for index in range(20):
+        request_id = f'bad-{index}'
+        if index % 2 == 0:
+            change = bad[(index // 2) % len(bad)]
+            result = client.set_atomically({**SHORT, **change, 'request_id': request_id})
+            assert not result.successful, change
+            trigger = client.optimise()
+            assert not trigger.success and trigger.message.startswith('stale:')
+            outcomes.append('refused')
+        else:
+            change = infeasible[(index // 2) % len(infeasible)]
+            response, result = client.request({**SHORT, **change}, request_id, 120.0)
+            assert response.success, response.message
+            assert result.state == 'failed', (change, result.values)
+            outcomes.append(result.values.get('status'))
+        assert node.process.poll() is None
+    measured('20 bad/infeasible requests [s], outcomes',
+             (round(time.monotonic() - started, 2), outcomes))
+    response, result = client.request(SHORT, 'good-after-bad', 120.0)
+    assert result is not None and result.state == 'succeeded', response.message
+    assert result.control_profile.header.frame_id == 'good-after-bad'
+
+
+def test_sigint_exits_with_code_zero(ros_install, tmp_path):  # noqa: F811 (fixture)
+    with optimiser_process(ros_install, str(tmp_path / 'idle.log')) as idle:
+        code, seconds = idle.interrupt()
+        measured('SIGINT while idle: exit code, seconds', (code, round(seconds, 3)))
+        assert code == 0, idle.log()
+        assert 'Traceback' not in idle.log()
+    with optimiser_process(ros_install, str(tmp_path / 'busy.log')) as busy:
+        assert busy.client.set_atomically({**LONG, 'request_id': 'interrupted'}).successful
+        assert busy.client.optimise().success
+        pid = wait_solving(busy.client, 'interrupted')['worker_pid']
+        code, seconds = busy.interrupt()
+        measured('SIGINT while solving: exit code, seconds', (code, round(seconds, 3)))
+        assert code == 0, busy.log()
+        assert 'Traceback' not in busy.log()
+        with pytest.raises(ProcessLookupError):
+            for _ in range(50):
+                os.kill(pid, 0)  # The worker is gone too.
+                time.sleep(0.1)
+
+
+def test_main_job_requests_the_default_transfer_and_prints_the_summary(ros_install):  # noqa: F811,E501
+    with domain_coordinator.domain_id() as domain_id:
+        env = dict(ros_install.env, ROS_DOMAIN_ID=str(domain_id))
+        main_job = os.path.join(os.path.dirname(ros_install.resolve()[0]), 'main_job')
+        started = time.monotonic()
+        done = subprocess.run([main_job, '--once'],
+                              env=env, capture_output=True, text=True, timeout=300)
+    measured('main_job --once: exit code, seconds', (done.returncode,
+                                                     round(time.monotonic() - started, 2)))
+    assert done.returncode == 0, done.stdout + done.stderr
+    summary = json.loads(done.stdout)
+    assert summary['state'] == 'succeeded' and summary['converged'] is True
+    assert summary['name'] == 'seed-om-20rev' and summary['revolutions'] == 20.0
+    assert 'Traceback' not in done.stderr
