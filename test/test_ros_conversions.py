@@ -1,0 +1,190 @@
+"""
+Offline tests of lowthrust_ros's seam: parameter table, conversions, worker protocol.
+
+No DDS here: the message builders and the parameter <-> transfer conversions are checked on
+known values, and the worker's request handling is run in-process. The node over DDS is
+tested in test_ros_node.py.
+"""
+
+import math
+import os
+from types import SimpleNamespace
+
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticStatus
+import lowthrust_core as lc
+from lowthrust_core import spec as core_spec
+from lowthrust_ros import conversions, parameters
+from lowthrust_ros.worker import solve_request
+import numpy as np
+from numpy.testing import assert_allclose
+import pytest
+from rclpy.parameter import Parameter
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+PARAMS_FILE = os.path.join(REPO, 'config', 'optimiser.yaml')
+SEED = os.path.join(REPO, 'config', 'transfers', 'seed_om_20rev.yaml')
+
+
+def test_every_key_of_the_schema_is_a_parameter():
+    names = set(parameters.BY_NAME)
+    for key in core_spec.ORBIT_KEYS:
+        assert f'initial_orbit.{key}' in names
+        assert (f'target_orbit.{key}' in names) == (key != 'true_longitude_deg')
+    for key, default in core_spec.SOLVER_DEFAULTS.items():
+        assert parameters.BY_NAME[f'solver.{key}'].value_type is type(default)
+    for name in ('name', 'problem', 'revolutions', 'central_body.mu_km3_s2',
+                 'central_body.radius_km', 'spacecraft.mass_kg', 'spacecraft.thrust_n',
+                 'spacecraft.isp_s', 'spacecraft.power_w'):
+        assert parameters.BY_NAME[name].transfer
+    for name in ('request_id', 'sample_step_deg', 'trajectory_frame_id'):
+        assert not parameters.BY_NAME[name].transfer
+
+
+@pytest.mark.parametrize('row', parameters.ALL_PARAMETERS, ids=lambda row: row.name)
+def test_descriptors_state_type_unit_and_range(row):
+    descriptor = row.descriptor()
+    assert descriptor.name == row.name and descriptor.description
+    assert descriptor.type == row.ros_type.value
+    if row.value_type in (float, int) and row.name != 'solver.max_newton_iterations':
+        assert '[' in descriptor.description, 'unit missing'
+    limits = core_spec.SOLVER_LIMITS.get(row.name.partition('.')[2]) if row.name.startswith(
+        'solver.') else None
+    if limits and row.value_type is float:
+        assert (descriptor.floating_point_range[0].from_value,
+                descriptor.floating_point_range[0].to_value) == limits
+    elif limits and row.value_type is int:
+        assert (descriptor.integer_range[0].from_value,
+                descriptor.integer_range[0].to_value) == limits
+    elif limits:
+        assert all(choice in descriptor.additional_constraints for choice in limits)
+
+
+def test_params_file_values_are_typed_as_declared():
+    # An integer for a double parameter stops a node at start-up: write 3.0, not 3.
+    values = parameters.read_params_file(PARAMS_FILE)
+    for name, value in values.items():
+        assert name in parameters.BY_NAME, name
+        assert type(value) is parameters.BY_NAME[name].value_type, name
+
+
+def test_default_transfer_is_the_seed_case():
+    defaults = parameters.defaults(PARAMS_FILE)
+    transfer = conversions.transfer_dict(
+        {name: value for name, value in defaults.items() if parameters.BY_NAME[name].transfer})
+    assert lc.parse(transfer).as_dict() == lc.load(SEED).as_dict()
+    assert defaults['sample_step_deg'] == 5.0
+    assert defaults['solver.integrator_tolerance'] == core_spec.SOLVER_DEFAULTS[
+        'integrator_tolerance']
+
+
+def test_flatten_and_transfer_dict_are_inverse():
+    nested = {'problem': 'power_limited', 'initial_orbit': {'raan_deg': 1.0},
+              'solver': {'min_step': 1e-4}, 'skip': None}
+    flat = parameters.flatten(nested)
+    assert flat == {'problem': 'power_limited', 'initial_orbit.raan_deg': 1.0,
+                    'solver.min_step': 1e-4, 'skip': None}
+    del nested['skip']
+    assert conversions.transfer_dict(flat) == nested
+
+
+@pytest.mark.parametrize('seconds, sec, nanosec', [
+    (0.0, 0, 0), (1.5, 1, 500_000_000), (0.9999999999, 1, 0), (356236.9368792588, 356236,
+                                                                936879259)])
+def test_duration_rounds_to_the_nanosecond(seconds, sec, nanosec):
+    value = conversions.duration(seconds)
+    assert (value.sec, value.nanosec) == (sec, nanosec)
+    assert abs(conversions.seconds(value) - seconds) <= 0.5e-9 + 1e-12 * seconds
+
+
+def test_duration_refuses_negative_times():
+    with pytest.raises(ValueError):
+        conversions.duration(-1.0)
+
+
+def fake_profile(n=5):
+    t = np.linspace(0.0, 1000.0, n)
+    columns = {column: np.full(n, float(index)) for index, (_, column, _) in enumerate(
+        conversions.CONTROL_JOINTS + conversions.ELEMENT_JOINTS)}
+    columns['time_s'] = t
+    return SimpleNamespace(**columns, position_m=np.column_stack([t, 2 * t, 3 * t]),
+                           __len__=lambda: n)
+
+
+def test_joint_trajectories_carry_joints_units_and_request_id():
+    profile, stamp = fake_profile(), Time(sec=7, nanosec=8)
+    control = conversions.control_profile(profile, 'req-1', stamp)
+    assert list(control.joint_names) == ['pitch', 'yaw', 'throttle']
+    assert control.header.frame_id == 'req-1' and control.header.stamp == stamp
+    assert [list(p.positions) for p in control.points] == [[0.0, 1.0, 2.0]] * 5
+    assert conversions.seconds(control.points[-1].time_from_start) == 1000.0
+    elements = conversions.osculating_elements(profile, 'req-1', stamp)
+    assert list(elements.joint_names) == ['p', 'ex', 'ey', 'ix', 'iy', 'L', 'mass', 'a', 'e',
+                                          'i', 'raan', 'arg_perigee']
+    assert list(elements.points[0].positions) == [float(i) for i in range(3, 15)]
+    assert [unit for _, _, unit in conversions.ELEMENT_JOINTS] == [
+        'm', '1', '1', '1', '1', 'rad', 'kg', 'm', '1', 'rad', 'rad', 'rad']
+
+
+def test_path_holds_inertial_positions_in_metres():
+    path = conversions.trajectory(fake_profile(), 'earth_inertial', Time(sec=3))
+    assert path.header.frame_id == 'earth_inertial' and len(path.poses) == 5
+    last = path.poses[-1]
+    assert (last.pose.position.x, last.pose.position.y, last.pose.position.z) == (
+        1000.0, 2000.0, 3000.0)
+    assert last.pose.orientation.w == 1.0
+    assert last.header.frame_id == 'earth_inertial' and last.header.stamp == Time(sec=3)
+
+
+def test_status_values_round_trip():
+    msg = conversions.status('n: optimiser', 'succeeded', 'r', 'done', {
+        'tau': 1.0, 'converged': True, 'final_mass_kg': None, 'costates': [1.0, 2.0],
+        'name': '123', 'result_stamp': '12.000000003'})
+    assert msg.level == DiagnosticStatus.OK
+    assert [pair.key for pair in msg.values][:2] == ['state', 'request_id']
+    values = conversions.status_values(msg)
+    assert values == {'state': 'succeeded', 'request_id': 'r', 'tau': 1.0, 'converged': True,
+                      'final_mass_kg': None, 'costates': [1.0, 2.0], 'name': '123',
+                      'result_stamp': '12.000000003'}
+    assert conversions.status('n', 'failed', 'r', 'x').level == DiagnosticStatus.ERROR
+    assert conversions.status('n', 'cancelled', 'r', 'x').level == DiagnosticStatus.WARN
+    with pytest.raises(ValueError):
+        conversions.status('n', 'exploded', 'r', 'x')
+    assert conversions.stamp_text(Time(sec=12, nanosec=3)) == '12.000000003'
+
+
+def short_transfer():
+    data = lc.load(SEED).as_dict()
+    data['revolutions'] = 3.0
+    return data
+
+
+def test_worker_request_succeeds_with_progress_and_profile():
+    events = []
+    done = solve_request('w-1', short_transfer(), 10.0, events.append, lambda: False)
+    kind, request_id, outcome, message, summary, profile = done
+    assert (kind, request_id, outcome) == ('done', 'w-1', 'succeeded'), message
+    assert summary['converged'] and summary['revolutions'] == 3.0
+    assert abs(len(profile) - (3 * 36 + 1)) <= 1
+    assert_allclose(profile.time_s[-1], summary['time_of_flight_days'] * 86400.0, rtol=1e-12)
+    assert events and all(event[:2] == ('progress', 'w-1') for event in events)
+    assert {'tau', 'max_residual', 'continuation_step', 'stage', 'elapsed_s'} == set(
+        events[-1][2])
+    assert events[-1][2]['tau'] == 1.0
+    assert math.isclose(float(profile.mass_kg[0]), 1000.0)
+
+
+def test_worker_request_cancelled_and_failed_are_results():
+    cancelled = solve_request('w-2', short_transfer(), 10.0, lambda event: None, lambda: True)
+    assert cancelled[2] == 'cancelled' and cancelled[5] is None
+    broken = dict(short_transfer(), revolutions=-1.0)
+    failed = solve_request('w-3', broken, 10.0, lambda event: None, lambda: False)
+    assert failed[2] == 'failed' and 'revolutions' in failed[3]
+    assert failed[4]['error'] == failed[3]
+
+
+def test_parameter_types_map_to_ros_types():
+    assert parameters.BY_NAME['revolutions'].ros_type == Parameter.Type.DOUBLE
+    assert parameters.BY_NAME['solver.max_newton_iterations'].ros_type == (
+        Parameter.Type.INTEGER)
+    assert parameters.BY_NAME['problem'].ros_type == Parameter.Type.STRING
