@@ -89,8 +89,8 @@ def test_flatten_and_transfer_dict_are_inverse():
 
 
 @pytest.mark.parametrize('seconds, sec, nanosec', [
-    (0.0, 0, 0), (1.5, 1, 500_000_000), (0.9999999999, 1, 0), (356236.9368792588, 356236,
-                                                                936879259)])
+    (0.0, 0, 0), (1.5, 1, 500_000_000), (0.9999999999, 1, 0),
+    (356236.9368792588, 356236, 936879259)])
 def test_duration_rounds_to_the_nanosecond(seconds, sec, nanosec):
     value = conversions.duration(seconds)
     assert (value.sec, value.nanosec) == (sec, nanosec)
