@@ -78,6 +78,7 @@ class OptimiserNode(Node):
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
         self._declared = parameters.declare(self, parameters.defaults())
+        self._refused_since_id = None
         self.add_on_set_parameters_callback(self._validate)
         self._control_pub = self.create_publisher(JointTrajectory, '~/control_profile',
                                                   LATCHED)
@@ -110,26 +111,39 @@ class OptimiserNode(Node):
         Set parameters all-or-nothing (the service of the same name calls this).
 
         Before rclpy's own checks: an integer for a double parameter is taken as that
-        double (so `ros2 param set ... revolutions 3` works), and any other type mismatch is
-        refused with a reason that names the parameter.
+        double (so `ros2 param set ... revolutions 3` works), and any other type mismatch or
+        unknown name is refused with a reason that names the parameter. A refusal is
+        remembered until `request_id` is set again: `~/optimise` refuses meanwhile, so a
+        request whose parameters were only partly applied (`ros2 param load` sets them one
+        at a time) is not solved.
         """
         coerced = []
         for parameter in parameter_list:
             row = parameters.BY_NAME.get(parameter.name)
+            if row is not None and row.value_type is float and (
+                    parameter.type_ == Parameter.Type.INTEGER):
+                parameter = Parameter(parameter.name, Parameter.Type.DOUBLE,
+                                      float(parameter.value))
+            coerced.append(parameter)
+        result = self._checked_set(coerced)
+        if not result.successful:
+            self._refused_since_id = result.reason
+        elif any(parameter.name == 'request_id' for parameter in coerced):
+            self._refused_since_id = None
+        return result
+
+    def _checked_set(self, parameter_list):
+        for parameter in parameter_list:
             if not self.has_parameter(parameter.name):
                 return SetParametersResult(
                     successful=False, reason=f'{parameter.name}: not a parameter of this node')
-            if row is not None:
-                if row.value_type is float and parameter.type_ == Parameter.Type.INTEGER:
-                    parameter = Parameter(parameter.name, Parameter.Type.DOUBLE,
-                                          float(parameter.value))
-                elif parameter.type_ != row.ros_type:
-                    return SetParametersResult(
-                        successful=False,
-                        reason=f'{parameter.name}: must be of type {row.ros_type.name.lower()}'
-                               f', got {parameter.type_.name.lower()} {parameter.value!r}')
-            coerced.append(parameter)
-        return super().set_parameters_atomically(coerced)
+            row = parameters.BY_NAME.get(parameter.name)
+            if row is not None and parameter.type_ != row.ros_type:
+                return SetParametersResult(
+                    successful=False,
+                    reason=f'{parameter.name}: must be of type {row.ros_type.name.lower()}'
+                           f', got {parameter.type_.name.lower()} {parameter.value!r}')
+        return super().set_parameters_atomically(parameter_list)
 
     def _transfer(self, changes=()):
         """Return the transfer dict the parameters describe, with the Parameters `changes`."""
@@ -176,6 +190,11 @@ class OptimiserNode(Node):
             response.message = (f'stale: request_id {request_id!r} was already solved '
                                 f'({self._solved[request_id]}); set the transfer parameters '
                                 'together with a new request_id (set_parameters_atomically)')
+            return response
+        if self._refused_since_id is not None:
+            response.message = (f'invalid: a parameter set was refused after request_id '
+                                f'{request_id!r} was set ({self._refused_since_id}); set the '
+                                'transfer parameters again with a new request_id')
             return response
         try:
             spec = lc.parse(self._transfer())

@@ -243,6 +243,16 @@ def test_invalid_parameters_are_refused_naming_the_parameter(node):
     assert response.message.startswith('stale:') and 'short-1' in response.message
     assert client.status().values[0].value == 'succeeded'  # Nothing started.
 
+    # Parameters set one at a time (as `ros2 param load` does): a refusal after the new
+    # request_id keeps that request from being solved half-applied.
+    assert client.set_atomically({'request_id': 'partial-1'}).successful
+    assert client.set_atomically({'revolutions': 3.0}).successful
+    assert not client.set_atomically({'spacecraft.mass_kg': -1.0}).successful
+    response = client.optimise()
+    measured('optimise after a refused one-at-a-time set', response.message)
+    assert not response.success and response.message.startswith('invalid:')
+    assert 'partial-1' in response.message and 'spacecraft.mass_kg' in response.message
+
     # An integer for a double parameter is taken as the double.
     assert client.set_atomically({'revolutions': 3}).successful
     assert client.get(['revolutions']) == {'revolutions': 3.0}
