@@ -19,13 +19,14 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import domain_coordinator
 from lowthrust_core.spec import SOLVER_DEFAULTS, SOLVER_LIMITS
 from lowthrust_ros import conversions
-from lowthrust_ros.request_client import OptimiserClient
+from lowthrust_ros.request_client import OptimiserClient, transfer_values
 from nav_msgs.msg import Path
 import pytest
 from rcl_interfaces.msg import ParameterType
 from ros_fixtures import optimiser_process, ros_install  # noqa: F401 (fixture)
 from trajectory_msgs.msg import JointTrajectory
 
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 RADIUS_M = 6371.0e3
 SOLVER = {f'solver.{key}': SOLVER_DEFAULTS[key]
           for key in ('initial_step', 'min_step', 'max_newton_iterations', 'time_budget_s')}
@@ -355,6 +356,35 @@ def test_twenty_bad_or_infeasible_requests_then_a_good_one(node):
     response, result = client.request(SHORT, 'good-after-bad', 120.0)
     assert result is not None and result.state == 'succeeded', response.message
     assert result.control_profile.header.frame_id == 'good-after-bad'
+
+
+def test_constant_thrust_fuel_optimal_transfer(node):
+    """The seed fuel-optimal case (10 revolutions, 3 N): bang-bang throttle, mass in kg."""
+    client = node.client
+    values = transfer_values(os.path.join(REPO, 'config', 'transfers', 'seed_ot_10rev.yaml'))
+    assert isinstance(values['revolutions'], int)  # The node takes it as a double.
+    started = time.monotonic()
+    response, result = client.request({**values, 'sample_step_deg': 2.0}, 'ot-10rev', 300.0)
+    measured('fuel-optimal 10-rev request to result [s]', round(time.monotonic() - started, 2))
+    assert result is not None and result.state == 'succeeded', response.message
+    summary = result.values
+    assert summary['problem'] == 'fuel_optimal' and summary['thrust_arc_count'] >= 1
+    control, elements = result.control_profile, result.osculating_elements
+    throttle = [point.positions[2] for point in control.points]
+    assert min(throttle) < 0.01 and max(throttle) > 0.99 and all(
+        0.0 <= value <= 1.0 for value in throttle)
+    mass = [point.positions[elements.joint_names.index('mass')] for point in elements.points]
+    assert mass[0] == pytest.approx(1000.0)
+    assert mass[-1] == pytest.approx(summary['final_mass_kg'], rel=1e-9)
+    assert all(b <= a + 1e-9 for a, b in zip(mass, mass[1:]))
+    tof_s = summary['time_of_flight_days'] * 86400.0
+    assert abs(conversions.seconds(control.points[-1].time_from_start) - tof_s) < 1e-6
+    first = dict(zip(elements.joint_names, elements.points[0].positions))
+    last = dict(zip(elements.joint_names, elements.points[-1].positions))
+    assert first['i'] == pytest.approx(math.radians(48.8), abs=1e-12)
+    assert first['arg_perigee'] == pytest.approx(math.radians(70.0), abs=1e-12)
+    geo = RADIUS_M + 35793e3
+    assert abs(last['a'] / geo - 1) < 1e-7 and last['e'] < 1e-7 and last['i'] < 1e-7
 
 
 def test_sigint_exits_with_code_zero(ros_install, tmp_path):  # noqa: F811 (fixture)
