@@ -256,6 +256,9 @@ def run_sweep(args, stdout, stderr):
     except sweep.SweepError as error:
         print(f'error: {one_line(error)}', file=stderr)
         return EXIT_INVALID
+    except OSError as error:
+        print(f'error: cannot write in {args.out}: {one_line(error)}', file=stderr)
+        return EXIT_FAILED
     converged = sum(1 for row in result.rows if row['converged'])
     print(f'{len(values)} members: {converged} converged, {len(result.failed)} failed, '
           f'{len(values) - len(result.rows)} not solved; {result.solved} solved in this run '

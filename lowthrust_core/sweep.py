@@ -568,13 +568,9 @@ def _run_chains(executor, chains, known, key, parameter, family_digest, files, b
             try:
                 outcome = future.result()
             except Exception as error:  # noqa: B902 - the executor lost the task
+                # Not a member's failure: no row, so that a re-run solves it again.
                 result.error = f'{type(error).__name__}: {error}'
-                outcome = {'value': member['value'], 'chain': number, 'converged': False,
-                           'summary': None, 'costates': None, 'status': 'error',
-                           'message': f'executor: {result.error}', 'propagations': 0,
-                           'solves': 0, 'intermediate_members': 0, 'warm_started': False,
-                           'warm_from': None, 'worker': None, 'anchor': None,
-                           'wall_time_s': 0.0}
+                continue
             row = _row(parameter, outcome, member['spec_hash'], family_digest)
             files.append(row, {'spec_hash': member['spec_hash'], parameter: member['value'],
                                'converged': outcome['converged'],

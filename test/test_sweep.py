@@ -1,6 +1,7 @@
 """Trade studies: natural-parameter continuation of a family, failures, resume, executors."""
 
 import concurrent.futures
+import concurrent.futures.process
 import csv
 import dataclasses
 import multiprocessing
@@ -160,6 +161,27 @@ def test_any_executor_gives_the_same_family(base, tmp_path, kind):
     np.testing.assert_allclose([row['final_mass_kg'] for row in result.rows],
                                [row['final_mass_kg'] for row in serial.rows], rtol=0.0,
                                atol=1e-6)
+
+
+class LosingExecutor(sweep.InlineExecutor):
+    """Run tasks here, but lose the one of revolutions 3.5 as a crashed worker would."""
+
+    def submit(self, fn, task):
+        if task['value'] != 3.5:
+            return super().submit(fn, task)
+        future = concurrent.futures.Future()
+        future.set_exception(concurrent.futures.process.BrokenProcessPool('worker died'))
+        return future
+
+
+def test_lost_task_is_not_recorded_and_a_rerun_solves_it(base, tmp_path):
+    lost = sweep.run_sweep(base, 'revolutions', VALUES, out_dir=tmp_path,
+                           executor=LosingExecutor(), progress=False, plot=False)
+    assert not lost.converged and 'worker died' in lost.error
+    assert [row['revolutions'] for row in lost.rows] == [3.0]
+    again = sweep.run_sweep(base, 'revolutions', VALUES, out_dir=tmp_path, progress=False,
+                            plot=False)
+    assert again.converged and again.solved == 2
 
 
 def test_cli_sweep_writes_the_files_and_exits_0(tmp_path):
