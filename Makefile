@@ -19,7 +19,7 @@ test: setup
 # the first result (exit code 0 when it was solved). Build output goes to stderr.
 WS := out/ws
 run: setup
-	@mkdir -p $(WS)
+	@mkdir -p $(WS) && touch out/AMENT_IGNORE  # ament_flake8 skips the build copies
 	@$(PYTHON) -m colcon --log-base $(WS)/log build --paths . --build-base $(WS)/build \
 		--install-base $(WS)/install 1>&2
 	@. $(WS)/install/setup.bash && $(WS)/install/lowthrust_ros/lib/lowthrust_ros/main_job $(RUN_ARGS)
