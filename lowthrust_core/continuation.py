@@ -18,12 +18,17 @@ import time
 import numpy as np
 
 GROWTH = 2.0
-"""Step growth factor after a correction that took at most EASY_ITERATIONS iterations."""
+"""Step growth factor after a correction that took at most EASY_ITERATIONS iterations
+(squared when the predictor alone met the tolerance)."""
 EASY_ITERATIONS = 2
 SHRINK = 0.5
 """Step factor after a failed correction."""
 CONTRACTION = 0.5
 """A Newton iteration must reduce the residual at least by this factor (after the first)."""
+CHORD_ITERATIONS = 4
+"""Residual-only chord iterations after each Newton update, at most."""
+CHORD_CONTRACTION = 0.25
+"""A chord iteration must reduce the residual at least by this factor to go on."""
 
 
 class Cancelled(Exception):
@@ -93,35 +98,54 @@ def _max_abs(f):
     return float(np.max(np.abs(f))) if np.all(np.isfinite(f)) else np.inf
 
 
-def newton(evaluate, z, tau, tolerance, max_iterations, residual_only=None):
+def _contracting(residual, previous, iteration):
+    """Tell whether Newton iteration `iteration` (0: the start point) is converging."""
+    if not np.isfinite(residual):
+        return False
+    if iteration >= 2:
+        return residual <= CONTRACTION * previous
+    return iteration == 0 or residual < previous
+
+
+def newton(evaluate, z, tau, tolerance, max_iterations, residual_only=None, first=None):
     """
     Newton iterations on f(., tau) from z.
 
     Returns (converged, z, f, J, f_tau, iterations). J and f_tau are those at the returned z.
+    `first`, when given, is (f, J, f_tau) already evaluated at z.
     Iterations stop when max|f| <= tolerance, when the residual stops contracting, or when
     the system evaluation fails (non-finite values).
 
-    With `residual_only` (a cheaper callable (z, tau) -> f, without derivatives) each Newton
-    update is first checked by it: when it already meets the tolerance the iteration ends
-    there, and J, f_tau are those of the previous point (accurate enough for the next
-    predictor), which saves one propagation of the variational equations per step.
+    With `residual_only` (a callable (z, tau) -> f without derivatives, some 20 times cheaper
+    than the variational propagation), every Newton update is followed by chord iterations:
+    the same Jacobian with residual-only evaluations, as long as each one divides the
+    residual by at least 1/CHORD_CONTRACTION. A point that meets the tolerance this way is
+    returned with the J and f_tau of the last full evaluation (accurate enough for the next
+    predictor).
     """
     previous = np.inf
-    f, jac, f_tau = evaluate(z, tau)
+    f, jac, f_tau = evaluate(z, tau) if first is None else first
     for iteration in range(max_iterations + 1):
         residual = _max_abs(f)
         if residual <= tolerance:
             return True, z, f, jac, f_tau, iteration
-        if not np.isfinite(residual) or residual > CONTRACTION * previous and iteration > 1:
+        if not _contracting(residual, previous, iteration):
             break
         if iteration == max_iterations or not np.all(np.isfinite(jac)):
             break
         previous = residual
         z = z - np.linalg.lstsq(jac, f, rcond=None)[0]
-        if residual_only is not None:
+        for chord in range(CHORD_ITERATIONS if residual_only is not None else 0):
             f_cheap = residual_only(z, tau)
-            if _max_abs(f_cheap) <= tolerance:
+            cheap = _max_abs(f_cheap)
+            if cheap <= tolerance:
                 return True, z, f_cheap, jac, f_tau, iteration + 1
+            if chord == 0 and not _contracting(cheap, previous, iteration + 1):
+                return False, z, f_cheap, jac, f_tau, iteration + 1
+            if not cheap < CHORD_CONTRACTION * previous:
+                break
+            previous = cheap
+            z = z - np.linalg.lstsq(jac, f_cheap, rcond=None)[0]
         f, jac, f_tau = evaluate(z, tau)
     return False, z, f, jac, f_tau, iteration
 
@@ -163,7 +187,8 @@ def continue_to_one(system, z0, settings, progress=None, cancel=None):
             # solution at tau = 0 is the one at tau = 1, corrected to the final tolerance.
             if residual > settings.final_tolerance:
                 ok, z, f, jac, f_tau, _ = newton(evaluate, z, 1.0, settings.final_tolerance,
-                                                 settings.max_newton_iterations, cheap)
+                                                 settings.max_newton_iterations, cheap,
+                                                 first=(f, jac, f_tau))
                 residual = _max_abs(f)
             if not ok:
                 return result(False, 'stalled', f'Newton stopped at residual {residual:.3e}')
@@ -180,7 +205,7 @@ def continue_to_one(system, z0, settings, progress=None, cancel=None):
                 evaluate, z_guess, target, tolerance, settings.max_newton_iterations, cheap)
             if not ok:
                 rejected += 1
-                step *= SHRINK
+                step = SHRINK * (target - tau)
                 if step < settings.min_step:
                     residual_new = np.max(np.abs(f_new))
                     return result(False, 'stalled',
@@ -196,7 +221,9 @@ def continue_to_one(system, z0, settings, progress=None, cancel=None):
                 return result(True, 'converged',
                               f'converged in {steps} steps, {evaluate.evaluations} evaluations '
                               f'(+{evaluate.residual_evaluations} residual-only)')
-            if iterations <= EASY_ITERATIONS:
+            if iterations == 0:
+                step *= GROWTH ** 2
+            elif iterations <= EASY_ITERATIONS:
                 step *= GROWTH
     except Cancelled:
         return result(False, 'cancelled', f'cancelled at tau = {tau:.6g}')

@@ -90,14 +90,19 @@ class PowerLimitedProblem:
         """
         return _TargetHomotopy(self, z_start)
 
+    def fixed_target(self):
+        """Build the system f(z) = y(z) - y_f, independent of tau (a Newton polish)."""
+        return _TargetHomotopy(self, None)
+
 
 class _TargetHomotopy:
     """The power-limited continuation system of `PowerLimitedProblem.homotopy`."""
 
     def __init__(self, problem, z_start):
         self.problem = problem
-        self.y_start, _ = problem.shoot(z_start)
-        self.delta = problem.geometry.xf[problem.geometry.free] - self.y_start
+        target = problem.geometry.xf[problem.geometry.free]
+        self.y_start = target if z_start is None else problem.shoot(z_start)[0]
+        self.delta = target - self.y_start
 
     def __call__(self, z, tau):
         try:
