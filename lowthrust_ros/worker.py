@@ -27,6 +27,8 @@ import signal
 import time
 import traceback
 
+WORKER_NICENESS = 5
+"""The worker runs at a lower CPU priority than the node, whose callbacks must stay prompt."""
 STOP_TIMEOUT_S = 3.0
 """How long `stop` waits for the worker to leave before terminating it [s]."""
 
@@ -114,6 +116,10 @@ def serve(connection, cancel):
     """Worker process main loop: solve requests one at a time until told to stop."""
     # Ctrl-C in a terminal reaches the whole process group; the node stops the worker itself.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        os.nice(WORKER_NICENESS)
+    except OSError:
+        pass  # Not allowed here: run at the node's priority.
     import lowthrust_core  # noqa: F401 (import heyoka and numpy before the first request)
     connection.send(('ready', os.getpid()))
     while True:
