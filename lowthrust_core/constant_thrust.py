@@ -25,9 +25,8 @@ for the moving end point: dy/dz = Phi_y - F_y (dK/dz) / (dK/ds) (method.md pitfa
 Minimum-time extremals have no switches and are integrated in K.
 """
 
-import math
-
 import numpy as np
+from scipy.optimize import brentq
 
 from . import integrators
 from .integrators import CT_PARAMETERS, reset
@@ -191,8 +190,16 @@ class ConstantThrustTrajectory:
             expected = -1 if self.regularised else int(integrators.hy.taylor_outcome.time_limit)
             if int(outcome[0]) != expected:
                 raise integrators.IntegrationError(f'extremal stopped with {outcome[0]}')
-            self._dense = (outcome[4], ta.time)
-        return self._dense
+            dense, end = outcome[4], ta.time
+            grid = np.append(dense.times[:-1], end)
+            self._dense = (dense, end, grid, dense(grid)[:, -2 if self.regularised else 0])
+        return self._dense[:2]
+
+    def _step_grid(self):
+        """Independent variable at the integrator's steps, and K there (K-mode: K twice)."""
+        self._propagate()
+        grid = self._dense[2]
+        return grid, (self._dense[3] if self.regularised else grid)
 
     def _states_at(self, k):
         """States (n, 16 or 15) at longitudes k: invert K(s) on the dense output when in s."""
@@ -200,8 +207,7 @@ class ConstantThrustTrajectory:
         k = np.asarray(k, dtype=float)
         if not self.regularised:
             return dense(k), k
-        grid = np.append(dense.times[:-1], end)
-        k_grid = dense(grid)[:, 14]
+        grid, k_grid = self._step_grid()
         s = np.interp(k, k_grid, grid)
         for _ in range(4):
             states = dense(np.clip(s, 0.0, end))
@@ -233,28 +239,31 @@ class ConstantThrustTrajectory:
         return {'k': k, 'mee_lk': states[:, :6], 'costates': states[:, 7:14], 't': states[:, -1],
                 'accel': accel, 'mass': mass, 'throttle': throttle, 'switching': switching}
 
-    def thrust_arcs(self, step_deg=0.5):
-        """Thrust arcs [(K_start, K_end)] [rad]: where S > 0, ends refined by bisection in K."""
+    def thrust_arcs(self):
+        """
+        List the thrust arcs [(K_start, K_end)] [rad]: where S > 0.
+
+        Sign changes of S are looked for between the integrator's steps in s (the
+        regularisation crowds steps around every switch, so none is stepped over) and
+        located by Brent's method on the dense output, to the integrator's accuracy.
+        """
         g = self.geometry
         if not self.regularised:
             return [(g.k0, g.kf)]
-        count = max(2, int(math.ceil((g.kf - g.k0) / math.radians(step_deg))) + 1)
-        k = np.linspace(g.k0, g.kf, count)
-        on = self.sample(k)['switching'] > 0.0
+        dense, _ = self._propagate()
+        grid, _ = self._step_grid()
+        on = self._switching(dense(grid)) > 0.0
         edges = []
         for i in np.flatnonzero(on[1:] != on[:-1]):
-            edges.append(self._refine_switch(k[i], k[i + 1], on[i]))
+            s = brentq(lambda s: self._switching(dense(np.array([s])))[0], grid[i],
+                       grid[i + 1], xtol=1e-15, rtol=4 * np.finfo(float).eps)
+            edges.append(float(dense(np.array([s]))[0, 14]))
         bounds = ([g.k0] if on[0] else []) + edges + ([g.kf] if on[-1] else [])
         return list(zip(bounds[0::2], bounds[1::2]))
 
-    def _refine_switch(self, k_low, k_high, on_low):
-        for _ in range(60):
-            middle = 0.5 * (k_low + k_high)
-            if (self.sample([middle])['switching'][0] > 0.0) == on_low:
-                k_low = middle
-            else:
-                k_high = middle
-        return 0.5 * (k_low + k_high)
+    def _switching(self, states):
+        """Return the switching function S at states of the regularised extremal."""
+        return self._evaluate_outputs(states, states[:, 14])[0]
 
     # Sampling in the regularised variable s, for the switching-function figures and
     # switching.csv of `storage` and `plots` (issue 5); kept apart from the solver's code.

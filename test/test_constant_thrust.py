@@ -41,13 +41,22 @@ def hamiltonian_numpy(x, m, lam, l_m, k, throttle, thrust, c, sigma, weight):
     return (1 - weight) * h1 + weight * h2, switching
 
 
-def complex_step_rhs(state, k, eps, thrust, c, sigma, weight, full_throttle):
+SMOOTHINGS = {
+    'atan': lambda s, eps: 0.5 * (1 + 2 / math.pi * math.atan(s / eps)),       # eq. 26
+    'rational': lambda s, eps: 0.5 * (s / (abs(s) + eps) + 1),                  # eq. 25
+    'logistic': lambda s, eps: 1 / (1 + math.exp(-s / eps)),                    # eq. 27
+    'tanh': lambda s, eps: 0.5 * (1 + math.tanh(s / eps)),                      # eq. 28
+}
+"""The smoothed throttles of Petukhov (2019), written from the paper's equations."""
+
+
+def complex_step_rhs(state, k, eps, thrust, c, sigma, weight, form):
     """dz/dK = (dH/dlambda, -dH/dx) by the complex step, delta(S) frozen at the point."""
     def h(z, throttle):
         return hamiltonian_numpy(z[:6], z[6], z[7:13], z[13], k, throttle, thrust, c, sigma,
                                  weight)
     _, switching = h(state, 1.0)
-    throttle = 1.0 if full_throttle else 0.5 * (1 + 2 / math.pi * math.atan(switching / eps))
+    throttle = 1.0 if form == 'full' else SMOOTHINGS[form](switching, eps)
     gradient = np.empty(14)
     for i in range(14):
         z = state.astype(complex)
@@ -73,19 +82,20 @@ def sample_point(spec):
     return problem, state
 
 
-@pytest.mark.parametrize('tau', [0.0, 0.4, 1.0])
-def test_fuel_optimal_canonical_equations_match_complex_step(seed_spec, tau):
+@pytest.mark.parametrize('form, tau', [('atan', 0.0), ('atan', 0.4), ('atan', 1.0),
+                                       ('rational', 0.4), ('logistic', 0.4), ('tanh', 0.4)])
+def test_fuel_optimal_canonical_equations_match_complex_step(seed_spec, form, tau):
     problem, state = sample_point(seed_spec)
     problem.set_stage(*stages(seed_spec)[0][1])
     k = problem.geometry.k0 + 1.3
     pars = np.array(problem.parameters(tau))
-    _, rhs = integrators.constant_thrust_variational(1e-14, 'atan', True)
+    _, rhs = integrators.constant_thrust_variational(1e-14, form, True)
     values = rhs(np.append(state, k), pars=pars[:rhs.nparams])
     in_k = values[:14] / values[14]
     p = problem.pars
     eps = p['eps0'] + p['eps1'] * tau
     expected = complex_step_rhs(state, k, eps, p['thrust'], p['exhaust_velocity'], p['sigma'],
-                                tau, False)
+                                tau, form)
     assert_allclose(in_k, expected, rtol=1e-11, atol=1e-13)
     _, switching = hamiltonian_numpy(state[:6], state[6], state[7:13], state[13], k, 1.0,
                                      p['thrust'], p['exhaust_velocity'], p['sigma'], tau)
@@ -104,7 +114,7 @@ def test_min_time_canonical_equations_match_complex_step(seed_spec):
     values = rhs(state, pars=pars, time=k)
     p = problem.pars
     expected = complex_step_rhs(state, k, None, p['thrust'], p['exhaust_velocity'], p['sigma'],
-                                tau, True)
+                                tau, 'full')
     assert_allclose(values, expected, rtol=1e-11, atol=1e-13)
 
 
