@@ -279,6 +279,9 @@ class OptimiserNode(Node):
     def _finish(self, request_id, outcome, message, summary, profile):
         """Publish the end of the current job: the results on success, then the status."""
         elapsed = time.monotonic() - self._job.started
+        if outcome == 'failed' and self._job.cancel_requested is not None:
+            # Stopped by the cancel, whatever the solver made of the interrupted propagation.
+            outcome = 'cancelled'
         self._job = None
         self._remember(request_id, outcome)
         values = {'elapsed_s': elapsed, **summary}
