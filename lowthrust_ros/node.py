@@ -69,6 +69,7 @@ class Job:
 
     request_id: str
     started: float
+    sample_step_deg: float
     cancel_requested: float = None
 
 
@@ -207,7 +208,7 @@ class OptimiserNode(Node):
         if not self._worker.alive:
             self._worker.restart()
         self._worker.submit(request_id, transfer, step_deg)
-        self._job = Job(request_id, time.monotonic())
+        self._job = Job(request_id, time.monotonic(), step_deg)
         self._publish_status('solving', request_id, 'solving', {'elapsed_s': 0.0})
         response.success = True
         response.message = json.dumps({'request_id': request_id, 'transfer': transfer,
@@ -279,6 +280,7 @@ class OptimiserNode(Node):
     def _finish(self, request_id, outcome, message, summary, profile):
         """Publish the end of the current job: the results on success, then the status."""
         elapsed = time.monotonic() - self._job.started
+        step = self._job.sample_step_deg
         if outcome == 'failed' and self._job.cancel_requested is not None:
             # Stopped by the cancel, whatever the solver made of the interrupted propagation.
             outcome = 'cancelled'
@@ -287,7 +289,6 @@ class OptimiserNode(Node):
         values = {'elapsed_s': elapsed, **summary}
         if outcome == 'succeeded':
             stamp = self.get_clock().now().to_msg()
-            step = self.get_parameter('sample_step_deg').value
             self._control_pub.publish(conversions.control_profile(profile, request_id, stamp))
             self._elements_pub.publish(
                 conversions.osculating_elements(profile, request_id, stamp))

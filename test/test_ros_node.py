@@ -377,7 +377,10 @@ def test_twenty_bad_or_infeasible_requests_then_a_good_one(node):
         assert node.process.poll() is None
     measured('20 bad/infeasible requests [s], outcomes',
              (round(time.monotonic() - started, 2), outcomes))
+    started = time.monotonic()
     response, result = client.request(SHORT, 'good-after-bad', 120.0)
+    measured('good short request after them (warm worker) [s]',
+             round(time.monotonic() - started, 3))
     assert result is not None and result.state == 'succeeded', response.message
     assert result.control_profile.header.frame_id == 'good-after-bad'
 
