@@ -151,7 +151,8 @@ class OptimiserNode(Node):
         values = {name: self.get_parameter(name).value for name in self._declared
                   if parameters.BY_NAME[name].transfer}
         for parameter in changes:
-            if parameters.BY_NAME[parameter.name].transfer:
+            row = parameters.BY_NAME.get(parameter.name)  # None for use_sim_time, ...
+            if row is not None and row.transfer:
                 values[parameter.name] = parameter.value
         return conversions.transfer_dict(values)
 

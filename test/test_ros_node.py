@@ -254,6 +254,9 @@ def test_invalid_parameters_are_refused_naming_the_parameter(node):
     assert not response.success and response.message.startswith('invalid:')
     assert 'partial-1' in response.message and 'spacecraft.mass_kg' in response.message
 
+    # rclpy's own parameters are not part of the transfer.
+    assert client.set_atomically({'use_sim_time': False}).successful
+
     # An integer for a double parameter is taken as the double.
     assert client.set_atomically({'revolutions': 3}).successful
     assert client.get(['revolutions']) == {'revolutions': 3.0}
