@@ -78,18 +78,27 @@ class _Tracker:
     def elapsed_s(self):
         return time.perf_counter() - self.started
 
-    def __call__(self, z, tau):
+    def check(self):
+        """
+        Raise Cancelled or TimeoutError when the hook or the budget says to stop.
+
+        Called before every evaluation, and after a failed correction: a propagation that
+        the solver's step callback interrupted returns non-finite values, which must not be
+        mistaken for a divergence.
+        """
         if self.cancel is not None and self.cancel():
             raise Cancelled()
         if self.elapsed_s() > self.settings.time_budget_s:
             raise TimeoutError(f'time budget of {self.settings.time_budget_s:g} s exhausted')
+
+    def __call__(self, z, tau):
+        self.check()
         self.evaluations += 1
         return self.system(z, tau)
 
     def residual(self, z, tau):
         """Evaluate f alone through the system's cheaper `residual`, when it has one."""
-        if self.cancel is not None and self.cancel():
-            raise Cancelled()
+        self.check()
         self.residual_evaluations += 1
         return self.system.residual(z, tau)
 
@@ -180,6 +189,7 @@ def continue_to_one(system, z0, settings, progress=None, cancel=None):
                                          settings.max_newton_iterations)
         residual = np.max(np.abs(f))
         if not ok:
+            evaluate.check()
             return result(False, 'start_failed',
                           f'no solution at tau = 0 (residual {residual:.3e})')
         if not np.any(f_tau):
@@ -191,6 +201,7 @@ def continue_to_one(system, z0, settings, progress=None, cancel=None):
                                                  first=(f, jac, f_tau))
                 residual = _max_abs(f)
             if not ok:
+                evaluate.check()
                 return result(False, 'stalled', f'Newton stopped at residual {residual:.3e}')
             tau, steps = 1.0, 1
             return result(True, 'converged', f'converged by Newton alone, '
@@ -204,6 +215,7 @@ def continue_to_one(system, z0, settings, progress=None, cancel=None):
             ok, z_new, f_new, jac_new, f_tau_new, iterations = newton(
                 evaluate, z_guess, target, tolerance, settings.max_newton_iterations, cheap)
             if not ok:
+                evaluate.check()
                 rejected += 1
                 step = SHRINK * (target - tau)
                 if step < settings.min_step:
