@@ -297,3 +297,17 @@ def test_cli_warm_start_and_bad_directories(cli_directory, tmp_path):
         assert done.stdout == '' and 'spec.yaml' in done.stderr
     done = run_cli('solve', OM_CASE[0], '--plots')
     assert done.returncode == cli.EXIT_INVALID and '--save' in done.stderr
+
+
+def test_figure_helpers_split_arcs_and_wrap_angles():
+    thrust, coast = plots.split_arcs([True, True, False, False, True], np.arange(5.0))
+    assert_array_equal(thrust, [0, 1, 2, np.nan, 4])
+    assert_array_equal(coast, [np.nan, np.nan, 2, 3, 4])
+    assert_array_equal(plots.pitch_for_display([-100.0, 179.0, 181.0, -179.0]),
+                       [260.0, 179.0, 181.0, 181.0])
+    assert_array_equal(plots.break_wraps([0.0, 10.0, 200.0, 210.0]), [0, np.nan, 200, 210])
+    revolutions = np.linspace(0.0, 400.0, 400 * 36 + 1)
+    stride, drawn = plots.revolution_stride(revolutions, 400)
+    assert stride == 10
+    assert drawn[revolutions == 0.5].all() and drawn[revolutions == 10.5].all()
+    assert not drawn[revolutions == 5.5].any() and drawn[revolutions == 399.5].all()
