@@ -184,8 +184,8 @@ def seed_table(runner, mode):
 
 def scaling_table(runner, mode):
     """Solve the OM scaling series; print and return its rows."""
-    header = ['revs', 'wall s', 'compile s', 'wall s/rev', 'integrations', 'steps/int',
-              'steps/rev', 'cont. steps', 'converged']
+    header = ['revs', 'wall s', 'compile s', 'wall s/rev', 'integrations', 'ms/rev/int',
+              'steps/int', 'steps/rev', 'cont. steps', 'converged']
     rows, records = [], []
     for revolutions, case_mode in SCALING_REVOLUTIONS:
         if not selected(case_mode, mode):
@@ -196,21 +196,29 @@ def scaling_table(runner, mode):
         else:
             r = runner.run(SCALING_CASE, overrides)
         per_rev = (r['wall_s'] - r['compile_s']) / revolutions
+        per_rev_integration = per_rev / r['integrations']
         rows.append([f'{revolutions}', f'{r["wall_s"]:.2f}', f'{r["compile_s"]:.2f}',
-                     f'{per_rev:.4f}', f'{r["integrations"]}', f'{r["steps_last"]}',
+                     f'{per_rev:.4f}', f'{r["integrations"]}',
+                     f'{1e3 * per_rev_integration:.3f}', f'{r["steps_last"]}',
                      f'{r["steps_last"] / revolutions:.1f}', f'{r["continuation_steps"]}',
                      'yes' if r['converged'] else 'NO'])
         records.append({'revolutions': revolutions, 'wall_s_per_revolution': per_rev,
+                        'wall_s_per_revolution_integration': per_rev_integration,
                         **{k: v for k, v in r.items() if k != 'solution'}})
         print(f'  ... OM {revolutions} rev done in {r["wall_s"]:.1f} s', file=sys.stderr,
               flush=True)
     print('\n## Power-limited (OM, case A) scaling series\n')
-    print('wall s/rev = (wall - compile) / revolutions; it must not grow with revolutions')
+    print('wall s/rev = (wall - compile) / revolutions, it must not grow with revolutions; '
+          'ms/rev/int = the same per integration (a case that needs one more continuation '
+          'step takes more integrations)')
     print_table(header, rows)
-    per_rev = [r['wall_s_per_revolution'] for r in records if r['revolutions'] >= 50]
-    if len(per_rev) >= 2:
-        print(f'wall s/rev from 50 revolutions on: min {min(per_rev):.4f}, '
-              f'max {max(per_rev):.4f}, last/first {per_rev[-1] / per_rev[0]:.2f}')
+    for key, label, scale, form in (('wall_s_per_revolution', 'wall s/rev', 1.0, '.4f'),
+                                    ('wall_s_per_revolution_integration', 'ms/rev/int', 1e3,
+                                     '.3f')):
+        values = [scale * r[key] for r in records if r['revolutions'] >= 50]
+        if len(values) >= 2:
+            print(f'{label} from 50 revolutions on: min {min(values):{form}}, '
+                  f'max {max(values):{form}}, last/first {values[-1] / values[0]:.2f}')
     return records
 
 
