@@ -25,4 +25,4 @@ run: setup
 	@. $(WS)/install/setup.bash && $(WS)/install/lowthrust_ros/lib/lowthrust_ros/main_job $(RUN_ARGS)
 
 bench: setup
-	$(PYTHON) bench/bench_power_limited.py
+	$(PYTHON) bench/run.py

@@ -170,10 +170,22 @@ def solve(spec, progress=None, cancel=None, initial_costates=None):
 
 
 def _power_limited(run, warm):
-    """Run the power-limited stage from zero (or warm) costates, then its polish."""
+    """
+    Run the power-limited stage from zero (or warm) costates, then its polish.
+
+    Warm costates are first corrected by Newton alone on the final problem; only when that
+    fails does the continuation start from them.
+    """
+    final = run.spec.problem == 'power_limited'
     problem = run.problem(PowerLimitedProblem)
     z0 = np.zeros(len(problem.geometry.free)) if warm is None else warm[problem.geometry.free]
-    polish = run.polish and run.spec.problem == 'power_limited'
+    polish = run.polish and final
+    if warm is not None:
+        newton_problem = run.problem(PowerLimitedProblem, coarse=not final)
+        result = run.continue_stage('warm_start', newton_problem, newton_problem.fixed_target(),
+                                    z0, None if final else run.stage_end_tolerance())
+        if result.converged or result.status in ('cancelled', 'time_budget'):
+            return result, newton_problem
     try:
         system = problem.homotopy(z0)
     except integrators.IntegrationError as error:
