@@ -243,7 +243,9 @@ def _final_problem(path):
 def _message(label, spec, result, run):
     """Say why a solve stopped; for a failure name the stage, and the likely cause."""
     if result.converged:
-        return result.message
+        stages_done = ', '.join(f'{s["stage"]} ({s["steps"]} steps)' for s in run.stages)
+        return (f'converged: {stages_done}; {run.stats["propagations"]} propagations + '
+                f'{run.stats["residual_propagations"]} residual-only')
     if result.status == 'time_budget':
         reason = (f'solver.time_budget_s = {spec.solver["time_budget_s"]:g} s exhausted at '
                   f'tau = {result.tau:.6g}')
