@@ -47,6 +47,7 @@ class ConstantThrustProblem:
         self.minimum_time = spec.problem == 'min_time'
         self.form = 'full' if self.minimum_time else spec.solver['smoothing_function']
         self.regularised = not self.minimum_time
+        self.homotopy = spec.solver['homotopy']
         units, craft = spec.units, spec.spacecraft
         self.free = self.geometry.free + [LM_INDEX]
         self.rows = self.geometry.free + [LM_INDEX]
@@ -55,7 +56,7 @@ class ConstantThrustProblem:
                          exhaust_velocity=units.exhaust_velocity(craft.isp_s),
                          k_final=self.geometry.kf)
         self.integrator, self.rhs = integrators.constant_thrust_variational(
-            spec.solver['integrator_tolerance'], self.form, self.regularised)
+            spec.solver['integrator_tolerance'], self.form, self.regularised, self.homotopy)
         self.target = np.concatenate([self.geometry.xf, [0.0]])[self.rows]
         self.last_steps = 0
         self.interrupt = integrators.NO_INTERRUPT
@@ -103,7 +104,7 @@ class ConstantThrustProblem:
         """Return the terminal values y alone, without variational equations (cheaper)."""
         g = self.geometry
         ta, _ = integrators.constant_thrust_extremal(
-            self.spec.solver['integrator_tolerance'], self.form, self.regularised)
+            self.spec.solver['integrator_tolerance'], self.form, self.regularised, self.homotopy)
         state0 = self.initial_state(self.full_costates(z))
         reset(ta, np.append(state0, 0.0), 0.0 if self.regularised else g.k0,
               self.parameters(tau))
@@ -173,7 +174,8 @@ class ConstantThrustTrajectory:
         self.parameters = problem.parameters(1.0)
         self.costates = np.asarray(costates, dtype=float)
         self.integrator, self.outputs = integrators.constant_thrust_extremal(
-            self.spec.solver['integrator_tolerance'], problem.form, problem.regularised)
+            self.spec.solver['integrator_tolerance'], problem.form, problem.regularised,
+            problem.homotopy)
         self._dense = None
 
     def _propagate(self):

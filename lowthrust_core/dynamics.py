@@ -154,3 +154,42 @@ def thrust_direction(x, lam, K):
     accel, _ = primer_vector(x, lam, K)
     a_norm = hy.sqrt(sum(a ** 2 for a in accel))
     return tuple(a / a_norm for a in accel)
+
+
+def petukhov_blend_rates(x, m, lam, l_m, K, weight, throttle, thrust, exhaust_velocity, sigma):
+    """
+    Return d(x, m, lambda, l_m)/dK of the OM-to-OT homotopy of Petukhov (2019), eq. 30.
+
+    With G = A.A/2, k = sigma p^(5/2)/(2 q^4), k1 = p^(3/2)/q^2, k2 = sqrt(p)/(q m), the
+    switching function S and the denominator D = 1 - w + w |A|:
+
+        dx/dK      = [(1 - w) k + w delta T k1 k2] / D * dG/dlambda
+        dlambda/dK = -[(1 - w) (dk/dx A.A/2 + k dG/dx)
+                       + w delta T (dk1/dx S |A| + k1 (dk2/dx A.A + k2 dG/dx))] / D
+        dm/dK      = -w |A|/D delta T k1 / c,   dl_m/dK = w |A|/D delta T k1 k2 |A| / m
+
+    At w = 0 these are the power-limited extremals of H = k A.A/2 (costates twice those of
+    `power_limited_hamiltonian` with the same sigma), at w = 1 the constant-thrust ones. The
+    printed eq. 30 lacks the mass and l_m equations (method.md, pitfall 1): they are the
+    constant-thrust ones weighted by w |A| / D. Derivatives are symbolic, delta held fixed.
+    """
+    accel, q = primer_vector(x, lam, K)
+    a2 = sum(a ** 2 for a in accel)
+    a_norm = hy.sqrt(a2)
+    half = 0.5 * a2
+    k = sigma * x[0] ** 2.5 / (2.0 * q ** 4)
+    k1 = time_rate(x, K)
+    k2 = hy.sqrt(x[0]) / (q * m)
+    switching = k2 * a_norm - (l_m + 1.0) / exhaust_velocity
+    denominator = 1.0 - weight + weight * a_norm
+    coefficient = ((1.0 - weight) * k + weight * throttle * thrust * k1 * k2) / denominator
+    state_rates_ = [coefficient * hy.diff(half, li) for li in lam]
+    costate_rates = [
+        -((1.0 - weight) * (hy.diff(k, xi) * half + k * hy.diff(half, xi))
+          + weight * throttle * thrust * (hy.diff(k1, xi) * switching * a_norm
+                                          + k1 * (hy.diff(k2, xi) * a2 + k2 * hy.diff(half, xi))))
+        / denominator for xi in x]
+    mass_weight = weight * a_norm / denominator
+    mass_rate = -mass_weight * throttle * thrust * k1 / exhaust_velocity
+    mass_costate_rate = mass_weight * throttle * thrust * k1 * k2 * a_norm / m
+    return state_rates_ + [mass_rate] + costate_rates + [mass_costate_rate]

@@ -136,14 +136,19 @@ velocity c; the blend weight w = w0 + w1 tau (H = (1 - w) H1 + w H2); the smooth
 eps = eps0 + eps1 tau; the regularisation eps_S = eps_s0 + eps_s1 eps^2; k_final = Kf."""
 
 
-def _constant_thrust_system(throttle_form, regularised):
+HOMOTOPIES = ('hamiltonian', 'petukhov_eq30')
+"""OM-to-OT homotopies: the canonical equations of H = (1 - w) H1 + w H2 (default), or the
+blended right-hand sides of Petukhov (2019) eq. 30 with the mass equations restored."""
+
+
+def _constant_thrust_system(throttle_form, regularised, homotopy='hamiltonian'):
     """
     Build the blended extremal system of the constant-thrust problems.
 
     throttle_form: 'full' (delta = 1: minimum time) or one of dynamics.SWITCH_SMOOTHINGS.
     regularised: integrate in s with dK/ds = sqrt(S^2 + eps_S) (K is then the last state),
-    else in K. Returns (system, switching S, throttle delta, direction, K expression,
-    dt/d(independent variable)).
+    else in K. homotopy: one of HOMOTOPIES. Returns (system, switching S, throttle delta,
+    direction, K expression, dt/d(independent variable)).
     """
     x, lam = dynamics.state_variables()
     m, l_m, placeholder = hy.make_vars('m', 'l_m', 'throttle_placeholder')
@@ -151,16 +156,21 @@ def _constant_thrust_system(throttle_form, regularised):
     par = dict(zip(CT_PARAMETERS, (hy.par[i] for i in range(len(CT_PARAMETERS)))))
     weight = par['w0'] + par['w1'] * par['tau']
     eps = par['eps0'] + par['eps1'] * par['tau']
-    h_om = dynamics.power_limited_hamiltonian(x, lam, K, par['sigma'])
-    h_ot = dynamics.constant_thrust_hamiltonian(x, m, lam, l_m, K, placeholder, par['thrust'],
-                                                par['exhaust_velocity'])
-    hamiltonian = (1.0 - weight) * h_om + weight * h_ot
     switching = dynamics.switching_function(x, m, lam, l_m, K, par['exhaust_velocity'])
     throttle = (hy.expression(1.0) if throttle_form == 'full'
                 else dynamics.smoothed_throttle(switching, eps, throttle_form))
-    system = [(v, hy.subs(rhs, {'throttle_placeholder': throttle}))
-              for v, rhs in dynamics.canonical_equations(hamiltonian, list(x) + [m],
-                                                         list(lam) + [l_m])]
+    if homotopy == 'hamiltonian':
+        h_om = dynamics.power_limited_hamiltonian(x, lam, K, par['sigma'])
+        h_ot = dynamics.constant_thrust_hamiltonian(x, m, lam, l_m, K, placeholder,
+                                                    par['thrust'], par['exhaust_velocity'])
+        pairs = dynamics.canonical_equations((1.0 - weight) * h_om + weight * h_ot,
+                                             list(x) + [m], list(lam) + [l_m])
+    else:
+        rates = dynamics.petukhov_blend_rates(x, m, lam, l_m, K, weight, placeholder,
+                                              par['thrust'], par['exhaust_velocity'],
+                                              par['sigma'])
+        pairs = list(zip(list(x) + [m] + list(lam) + [l_m], rates))
+    system = [(v, hy.subs(rhs, {'throttle_placeholder': throttle})) for v, rhs in pairs]
     dt = dynamics.time_rate(x, K)
     if regularised:
         stretch = hy.sqrt(switching ** 2 + par['eps_s0'] + par['eps_s1'] * eps ** 2)
@@ -176,7 +186,7 @@ def _events(regularised, K):
 
 
 @functools.lru_cache(maxsize=None)
-def constant_thrust_variational(tolerance, throttle_form, regularised):
+def constant_thrust_variational(tolerance, throttle_form, regularised, homotopy='hamiltonian'):
     """
     Integrate constant-thrust extremals with first-order variations wrt (lambda0, l_m0, tau).
 
@@ -184,7 +194,7 @@ def constant_thrust_variational(tolerance, throttle_form, regularised):
     right-hand side (needed for the moving-end-point correction).
     """
     def build():
-        system, _, _, _, K, _ = _constant_thrust_system(throttle_form, regularised)
+        system, _, _, _, K, _ = _constant_thrust_system(throttle_form, regularised, homotopy)
         variables = [v for v, _ in system]
         costates = variables[7:14]
         variational = hy.var_ode_sys(system, costates + [hy.par[0]], order=1)
@@ -193,11 +203,12 @@ def constant_thrust_variational(tolerance, throttle_form, regularised):
                                         compact_mode=True, t_events=_events(regularised, K))
         rhs = hy.cfunc([r for _, r in system], vars=variables)
         return integrator, rhs
-    return _timed(('constant_thrust_variational', tolerance, throttle_form, regularised), build)
+    return _timed(('constant_thrust_variational', tolerance, throttle_form, regularised,
+                   homotopy), build)
 
 
 @functools.lru_cache(maxsize=None)
-def constant_thrust_extremal(tolerance, throttle_form, regularised):
+def constant_thrust_extremal(tolerance, throttle_form, regularised, homotopy='hamiltonian'):
     """
     Integrate constant-thrust extremals with the time quadrature t [TU] appended to the state.
 
@@ -206,7 +217,7 @@ def constant_thrust_extremal(tolerance, throttle_form, regularised):
     """
     def build():
         system, switching, throttle, direction, K, dt = _constant_thrust_system(
-            throttle_form, regularised)
+            throttle_form, regularised, homotopy)
         variables = [v for v, _ in system]
         t = hy.make_vars('t')
         integrator = hy.taylor_adaptive(system + [(t, dt)], [1.0] + [0.0] * len(system),
@@ -214,4 +225,5 @@ def constant_thrust_extremal(tolerance, throttle_form, regularised):
                                         t_events=_events(regularised, K))
         outputs = hy.cfunc([switching, throttle, *direction], vars=variables)
         return integrator, outputs
-    return _timed(('constant_thrust_extremal', tolerance, throttle_form, regularised), build)
+    return _timed(('constant_thrust_extremal', tolerance, throttle_form, regularised,
+                   homotopy), build)

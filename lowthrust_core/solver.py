@@ -166,7 +166,9 @@ def solve(spec, progress=None, cancel=None, initial_costates=None):
     if refusal is not None:
         return Solution(spec, False, 'infeasible', refusal, result.max_residual, 0.0,
                         np.append(costates, 0.0), trajectory, run.finish())
-    return _constant_thrust(run, np.append(costates, 0.0), stages(spec))
+    # Petukhov's eq. 30 starts from the costates of H = sigma k A.A / 2: twice ours.
+    scale = 2.0 if spec.solver['homotopy'] == 'petukhov_eq30' else 1.0
+    return _constant_thrust(run, np.append(scale * costates, 0.0), stages(spec))
 
 
 def _power_limited(run, warm):

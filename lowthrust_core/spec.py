@@ -45,6 +45,7 @@ SOLVER_DEFAULTS = {
     'smoothing': 1e-5,
     'final_smoothing': 1e-8,
     'eps_s': 1e-10,
+    'homotopy': 'hamiltonian',
 }
 """Numerical settings (dimensionless, canonical units; time_budget_s in wall-clock seconds)."""
 
@@ -60,6 +61,7 @@ SOLVER_LIMITS = {
     'smoothing': (1e-12, 1.0),
     'final_smoothing': (1e-12, 1.0),
     'eps_s': (1e-20, 1e-4),
+    'homotopy': ('hamiltonian', 'petukhov_eq30'),
 }
 
 

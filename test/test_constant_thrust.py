@@ -244,3 +244,82 @@ def test_bad_spacecraft_data_name_the_field(seed_spec, key, value):
     with pytest.raises(lc.SpecError) as error:
         spec_module.parse(data)
     assert error.value.field == f'spacecraft.{key}'
+
+
+def eq30_rates_numpy(state, k, eps, thrust, c, sigma, weight):
+    """Petukhov's eq. 30 (with the mass equations restored), pieces by the complex step."""
+    x, m, lam, l_m = state[:6], state[6], state[7:13], state[13]
+
+    def pieces(xx, ll, mm):
+        p, ex, ey, ix, iy, lk = xx
+        lon = k + lk
+        q = 1 + ex * np.cos(lon) + ey * np.sin(lon)
+        xi = ix * np.sin(lon) - iy * np.cos(lon)
+        s2 = 1 + ix ** 2 + iy ** 2
+        a_r = q * (np.sin(lon) * ll[1] - np.cos(lon) * ll[2])
+        a_t = (2 * p * ll[0] + ((q + 1) * np.cos(lon) + ex) * ll[1]
+               + ((q + 1) * np.sin(lon) + ey) * ll[2])
+        a_n = (xi * (-ey * ll[1] + ex * ll[2] + ll[5])
+               + s2 / 2 * (np.cos(lon) * ll[3] + np.sin(lon) * ll[4]))
+        return {'G': (a_r ** 2 + a_t ** 2 + a_n ** 2) / 2,
+                'k': sigma * p ** 2.5 / (2 * q ** 4), 'k1': p ** 1.5 / q ** 2,
+                'k2': np.sqrt(p) / (q * mm)}
+
+    def d(name, wrt, i):
+        xx, ll = x.astype(complex), lam.astype(complex)
+        (xx if wrt == 'x' else ll)[i] += 1e-30j
+        return pieces(xx, ll, m)[name].imag / 1e-30
+    v = pieces(x, lam, m)
+    a_norm = math.sqrt(2 * v['G'])
+    switching = v['k2'] * a_norm - (l_m + 1) / c
+    delta = SMOOTHINGS['atan'](switching, eps)
+    denominator = 1 - weight + weight * a_norm
+    coefficient = ((1 - weight) * v['k'] + weight * delta * thrust * v['k1'] * v['k2'])
+    dx = [coefficient / denominator * d('G', 'l', i) for i in range(6)]
+    dl = [-((1 - weight) * (d('k', 'x', i) * v['G'] + v['k'] * d('G', 'x', i))
+            + weight * delta * thrust * (d('k1', 'x', i) * switching * a_norm
+                                         + v['k1'] * (d('k2', 'x', i) * 2 * v['G']
+                                                      + v['k2'] * d('G', 'x', i))))
+          / denominator for i in range(6)]
+    mass_weight = weight * a_norm / denominator
+    dm = -mass_weight * delta * thrust * v['k1'] / c
+    dlm = mass_weight * delta * thrust * v['k1'] * v['k2'] * a_norm / m
+    return np.array(dx + [dm] + dl + [dlm])
+
+
+def k_rates(spec, homotopy, state, k, tau):
+    """Right-hand side in K of a fuel-optimal homotopy system at one point and tau."""
+    problem = ConstantThrustProblem(spec, costate_scale(spec))
+    problem.set_stage(*stages(spec)[0][1])
+    _, rhs = integrators.constant_thrust_variational(1e-14, 'atan', True, homotopy)
+    values = rhs(np.append(state, k), pars=np.array(problem.parameters(tau))[:rhs.nparams])
+    return values[:14] / values[14], problem
+
+
+@pytest.mark.parametrize('tau', [0.3, 0.8])
+def test_petukhov_eq30_rates_match_complex_step(seed_spec, tau):
+    _, state = sample_point(seed_spec)
+    k = 2.9
+    rates, problem = k_rates(seed_spec, 'petukhov_eq30', state, k, tau)
+    p = problem.pars
+    eps = p['eps0'] + p['eps1'] * tau
+    expected = eq30_rates_numpy(state, k, eps, p['thrust'], p['exhaust_velocity'], p['sigma'],
+                                tau)
+    assert_allclose(rates, expected, rtol=1e-11, atol=1e-13)
+
+
+def test_petukhov_eq30_meets_the_hamiltonian_homotopy_at_both_ends(seed_spec):
+    """At w = 1 both are the constant-thrust extremals; at w = 0 eq. 30 is the power-limited
+    extremal of H = sigma k A.A / 2, i.e. ours with twice the costates."""
+    _, state = sample_point(seed_spec)
+    k = 1.7
+    ours, _ = k_rates(seed_spec, 'hamiltonian', state, k, 1.0)
+    theirs, _ = k_rates(seed_spec, 'petukhov_eq30', state, k, 1.0)
+    assert_allclose(theirs, ours, rtol=1e-12, atol=1e-15)
+    ours, _ = k_rates(seed_spec, 'hamiltonian', state, k, 0.0)
+    doubled = state.copy()
+    doubled[7:13] *= 2.0
+    theirs, _ = k_rates(seed_spec, 'petukhov_eq30', doubled, k, 0.0)
+    assert_allclose(theirs[:6], ours[:6], rtol=1e-12, atol=1e-15)
+    assert_allclose(theirs[7:13], 2.0 * ours[7:13], rtol=1e-12, atol=1e-15)
+    assert theirs[6] == 0.0 and theirs[13] == 0.0
