@@ -309,8 +309,12 @@ def test_petukhov_eq30_rates_match_complex_step(seed_spec, tau):
 
 
 def test_petukhov_eq30_meets_the_hamiltonian_homotopy_at_both_ends(seed_spec):
-    """At w = 1 both are the constant-thrust extremals; at w = 0 eq. 30 is the power-limited
-    extremal of H = sigma k A.A / 2, i.e. ours with twice the costates."""
+    """
+    Compare eq. 30 with the Hamiltonian blend at w = 1 and w = 0.
+
+    At w = 1 both are the constant-thrust extremals; at w = 0 eq. 30 is the power-limited
+    extremal of H = sigma k A.A / 2, i.e. ours with twice the costates.
+    """
     _, state = sample_point(seed_spec)
     k = 1.7
     ours, _ = k_rates(seed_spec, 'hamiltonian', state, k, 1.0)
