@@ -37,14 +37,19 @@ class Cancelled(Exception):
 
 @dataclass
 class ContinuationSettings:
-    """Numerical settings of the continuation (dimensionless)."""
+    """
+    Numerical settings of the continuation (dimensionless; time budget in seconds).
 
-    initial_step: float = 0.25
-    min_step: float = 1e-4
-    corrector_tolerance: float = 1e-7
-    final_tolerance: float = 1e-10
-    max_newton_iterations: int = 8
-    time_budget_s: float = 600.0
+    Their defaults live in one place, `spec.SOLVER_DEFAULTS`; `solver.continuation_settings`
+    builds this from a spec.
+    """
+
+    initial_step: float
+    min_step: float
+    corrector_tolerance: float
+    final_tolerance: float
+    max_newton_iterations: int
+    time_budget_s: float
 
 
 @dataclass

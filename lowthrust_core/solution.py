@@ -76,7 +76,8 @@ class Solution:
         """Return the CLI JSON summary as a dict (SI units in the key names)."""
         spec, units = self.spec, self.spec.units
         fine = self.profile(SUMMARY_STEP_DEG)
-        samples = self.trajectory.sample(self.longitudes(SUMMARY_STEP_DEG))
+        g = self.trajectory.geometry
+        samples = self.trajectory.sample(np.array([g.k0, g.kf]))
         final_mass = float(fine.mass_kg[-1])
         has_mass = bool(np.isfinite(final_mass))
         energy = samples.get('energy')
