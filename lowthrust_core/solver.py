@@ -227,11 +227,12 @@ def _constant_thrust(run, warm, plan):
     costates = problem.full_costates(result.z)
     solution = Solution(spec, result.converged, result.status,
                         _message(label, spec, result, run), result.max_residual, result.tau,
-                        costates, ConstantThrustTrajectory(problem, costates), run.finish())
+                        costates, ConstantThrustTrajectory(problem, costates))
     if solution.converged:
         started = time.perf_counter()
         solution.certificate = certificate.certify_solution(solution).as_dict()
-        solution.stats['certificate_time_s'] = time.perf_counter() - started
+        run.stats['certificate_time_s'] = time.perf_counter() - started
+    solution.stats = run.finish()
     return solution
 
 
