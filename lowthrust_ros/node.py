@@ -76,9 +76,24 @@ class Job:
 class OptimiserNode(Node):
     """Serve optimal low-thrust transfers: parameters in, latched profiles and status out."""
 
+    def _warn_unknown_overrides(self):
+        """
+        Log the params-file keys that match no parameter (rclpy drops them silently).
+
+        A misspelt key (`spacecraft.thrust` for `spacecraft.thrust_n`) would otherwise leave
+        the default in force without a word.
+        """
+        declared = set(self._parameters)
+        unknown = sorted(name for name in getattr(self, '_parameter_overrides', {})
+                         if name not in declared and not name.startswith('qos_overrides.'))
+        if unknown:
+            self.get_logger().warning(
+                'params file keys that match no parameter were ignored: ' + ', '.join(unknown))
+
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
         self._declared = parameters.declare(self, parameters.defaults())
+        self._warn_unknown_overrides()
         self._refused_since_id = None
         self.add_on_set_parameters_callback(self._validate)
         self._control_pub = self.create_publisher(JointTrajectory, '~/control_profile',
