@@ -129,6 +129,7 @@ class PowerLimitedTrajectory:
         self.costates = np.asarray(costates, dtype=float)
         self.sigma = sigma
         self.power_w = spec.spacecraft.jet_power_w
+        self._peak = None
 
     def states(self, k):
         """Integrate the extremal to the longitudes k: rows x, lambda, t [TU], J1 [DU^2/TU^3]."""
@@ -143,19 +144,37 @@ class PowerLimitedTrajectory:
         check_outcome(outcome, 'power-limited extremal')
         return outcome[-1]
 
-    def sample(self, k):
-        """Canonical histories at longitudes k: dict of states, t, accel, mass, throttle."""
-        states = self.states(k)
+    def _accelerations(self, k, states):
         control = integrators.power_limited_control()
-        accel = control(states[:, :12].T.copy(), pars=np.full((1, len(k)), self.sigma),
-                        time=np.asarray(k, dtype=float)).T
+        return control(states[:, :12].T.copy(), pars=np.full((1, len(k)), self.sigma),
+                       time=np.asarray(k, dtype=float)).T
+
+    def peak_acceleration(self):
+        """Largest thrust acceleration [DU/TU^2] along the transfer, on a 1-degree grid of K."""
+        if self._peak is None:
+            g = self.geometry
+            k = np.linspace(g.k0, g.kf, max(2, int(np.ceil(np.degrees(g.kf - g.k0))) + 1))
+            self._peak = float(np.linalg.norm(self._accelerations(k, self.states(k)),
+                                              axis=1).max())
+        return self._peak
+
+    def sample(self, k):
+        """
+        Canonical histories at longitudes k: dict of states, t, accel, mass, throttle.
+
+        The throttle of a power-limited transfer is its acceleration over the largest one along
+        the transfer (`peak_acceleration`), whatever the samples asked for.
+        """
+        states = self.states(k)
+        accel = self._accelerations(k, states)
         magnitude = np.linalg.norm(accel, axis=1)
-        peak = magnitude.max()
+        peak = self.peak_acceleration()
         return {
             'k': np.asarray(k, dtype=float), 'mee_lk': states[:, :6], 'costates': states[:, 6:12],
             't': states[:, 12], 'energy': states[:, 13], 'accel': accel,
             'mass': self.mass(states[:, 13]),
-            'throttle': magnitude / peak if peak > 0.0 else np.zeros_like(magnitude),
+            'throttle': (np.minimum(magnitude / peak, 1.0) if peak > 0.0
+                         else np.zeros_like(magnitude)),
         }
 
     def mass(self, energy):
