@@ -1,7 +1,23 @@
-"""Shared pytest configuration of the lowthrust tests."""
+"""Shared pytest configuration and fixtures of the lowthrust tests."""
+
+import heyoka as hy
+from lowthrust_core import dynamics
+import pytest
 
 
 def pytest_configure(config):
     # ament_flake8 and ament_pep257 register their own markers; `linter` comes from
     # ament_lint, which the pip-installed wheels do not bring.
     config.addinivalue_line('markers', 'linter: a code style check (ament_lint)')
+
+
+@pytest.fixture(scope='session')
+def forward_integrator():
+    """Heyoka integrator of (x, t) in K under the constant RTN acceleration par[0:3]."""
+    x, _ = dynamics.state_variables()
+    t = hy.make_vars('t')
+    accel = (hy.par[0], hy.par[1], hy.par[2])
+    system = (list(zip(x, dynamics.state_rates(x, hy.time, accel)))
+              + [(t, dynamics.time_rate(x, hy.time))])
+    return hy.taylor_adaptive(system, [1.0] + [0.0] * 6, tol=1e-15, compact_mode=True,
+                              pars=[0.0, 0.0, 0.0])

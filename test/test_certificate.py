@@ -7,8 +7,7 @@ where the equinoctial equations in K (heyoka, `dynamics.state_rates`) end at the
 
 import math
 
-import heyoka as hy
-from lowthrust_core import certificate, dynamics, elements
+from lowthrust_core import certificate, elements
 from lowthrust_core.units import CanonicalUnits
 import numpy as np
 from numpy.testing import assert_allclose
@@ -63,20 +62,9 @@ def test_thrust_force_and_acceleration_histories_fly_the_same_path():
     assert_allclose(one.final_mee, two.final_mee, rtol=0, atol=1e-9)
 
 
-@pytest.fixture(scope='module')
-def k_domain_integrator():
-    x, _ = dynamics.state_variables()
-    t = hy.make_vars('t')
-    accel = (hy.par[0], hy.par[1], hy.par[2])
-    system = (list(zip(x, dynamics.state_rates(x, hy.time, accel)))
-              + [(t, dynamics.time_rate(x, hy.time))])
-    return hy.taylor_adaptive(system, [1.0] + [0.0] * 6, tol=1e-15, compact_mode=True,
-                              pars=[0.0, 0.0, 0.0])
-
-
 @pytest.mark.parametrize('accel', [[0.0, 2e-3, 0.0], [1e-3, 2e-3, -3e-3]])
-def test_certificate_agrees_with_the_equinoctial_equations_in_k(k_domain_integrator, accel):
-    ta = k_domain_integrator
+def test_certificate_agrees_with_the_equinoctial_equations_in_k(forward_integrator, accel):
+    ta = forward_integrator
     ta.time = ORBIT[5]
     ta.state[:] = [*ORBIT[:5], 0.0, 0.0]
     ta.pars[:] = accel

@@ -76,18 +76,6 @@ def test_state_rates_are_the_gauss_equations_divided_by_dk_dt(rates_function):
 
 # ---- zero thrust: constant elements, Kepler period ---------------------------------------
 
-@pytest.fixture(scope='module')
-def forward_integrator():
-    """Heyoka integrator of (x, t) in K under the constant RTN acceleration par[0:3]."""
-    x, _ = dynamics.state_variables()
-    t = hy.make_vars('t')
-    accel = (hy.par[0], hy.par[1], hy.par[2])
-    system = (list(zip(x, dynamics.state_rates(x, hy.time, accel)))
-              + [(t, dynamics.time_rate(x, hy.time))])
-    return hy.taylor_adaptive(system, [1.0] + [0.0] * 6, tol=1e-15, compact_mode=True,
-                              pars=[0.0, 0.0, 0.0])
-
-
 @pytest.mark.parametrize('a, e, i_deg, raan_deg, argp_deg, l0_deg', [
     (1.0, 0.0, 0.0, 0.0, 0.0, 0.0),
     (0.8, 0.3, 10.0, 40.0, 70.0, 150.0),
