@@ -33,7 +33,6 @@ def compile_integrators(tolerance):
     started = time.perf_counter()
     integrators.power_limited_variational(tolerance)
     integrators.power_limited_extremal(tolerance)
-    integrators.power_limited_control()
     total = time.perf_counter() - started
     parts = {key[0]: seconds for key, seconds in integrators.COMPILE_SECONDS.items()
              if len(key) > 1 and key[1] == tolerance}

@@ -6,11 +6,13 @@ A certificate takes only the control the solver produced, as a history in time o
 (acceleration, or force with a mass to integrate) in the radial / transverse / normal frame,
 interpolates it with a quintic spline per thrust arc, and integrates the two-body motion
 
-    dr/dt = v,    dv/dt = -mu r / |r|^3 + R(r, v)^T a_rtn(t)
+    dr/dt = v,    dv/dt = -mu r / |r|^3 + g_p(r) + R(r, v)^T a_rtn(t)
     [dm/dt = -|F_rtn(t)| / c,   a_rtn = F_rtn / m      when a thrust force is given]
 
 in inertial Cartesian coordinates with scipy's DOP853, where R(r, v) is the RTN frame of the
-state being integrated (rows r/|r|, n x r/|r|, n = r x v / |r x v|). Between and around the
+state being integrated (rows r/|r|, n x r/|r|, n = r x v / |r x v|) and g_p the perturbing
+accelerations of the spec (`forces`: J2), each from its own inertial formula, never from the
+RTN expressions the solver integrates. Between and around the
 thrust arcs the motion is Keplerian; arcs are integrated one by one, so a bang-bang control
 keeps its discontinuities exact. The terminal state is converted to modified equinoctial
 elements and compared with the target.
@@ -26,7 +28,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.interpolate import make_interp_spline
 
-from . import elements
+from . import elements, forces
 
 SAMPLES_PER_REVOLUTION = 360
 """Control samples per revolution of K taken from a solution (one per degree)."""
@@ -131,48 +133,6 @@ def control_from_thrust_arcs(arcs, duration_s, exhaust_velocity_m_s, initial_mas
                           float(initial_mass_kg))
 
 
-def sample_power_limited_control(solution, samples_per_revolution=SAMPLES_PER_REVOLUTION):
-    """
-    Sample the acceleration history of a power-limited Solution, uniformly in K.
-
-    :param solution: a Solution of problem power_limited.
-    :param samples_per_revolution: samples per 2 pi of K (360: one per degree).
-    :return: a ControlHistory of one arc, accelerations in RTN [m/s^2], flown to the
-        solution's final time.
-    """
-    geometry = solution.trajectory.geometry
-    revolutions = (geometry.kf - geometry.k0) / (2.0 * math.pi)
-    count = max(SPLINE_DEGREE + 1, int(math.ceil(samples_per_revolution * revolutions)) + 1)
-    history = solution.profile_at(np.linspace(geometry.k0, geometry.kf, count))
-    return control_from_acceleration(history.time_s, history.accel_rtn_m_s2)
-
-
-def sample_constant_thrust_control(solution, samples_per_revolution=SAMPLES_PER_REVOLUTION):
-    """
-    Sample the bang-bang control of a constant-thrust Solution as thrust-force arcs.
-
-    The throttle is exactly on or off: on between consecutive zeros of the switching function
-    S (`ConstantThrustTrajectory.thrust_arcs`, found by bisection), off elsewhere, whatever
-    the smoothing of the solver. The direction is A/|A| of the solver's extremal, the force
-    the full thrust; the mass is left to the re-propagation.
-
-    :param solution: a Solution of problem fuel_optimal or min_time.
-    :param samples_per_revolution: samples per 2 pi of K inside thrust arcs.
-    :return: a ControlHistory of thrust forces [N] with the mass model of the spacecraft.
-    """
-    craft = solution.spec.spacecraft
-    arcs = []
-    for k_start, k_end in solution.trajectory.thrust_arcs():
-        count = max(SPLINE_DEGREE + 1,
-                    int(math.ceil(samples_per_revolution * (k_end - k_start) / (2 * math.pi))))
-        history = solution.profile_at(np.linspace(k_start, k_end, count + 1))
-        accel = history.accel_rtn_m_s2
-        direction = accel / np.linalg.norm(accel, axis=1)[:, None]
-        arcs.append(ControlArc(history.time_s, craft.thrust_n * direction))
-    duration = solution.profile_at([solution.trajectory.geometry.kf]).time_s[-1]
-    return control_from_thrust_arcs(arcs, duration, craft.exhaust_velocity_m_s, craft.mass_kg)
-
-
 def _rtn_to_inertial(r, v, a_rtn):
     """Rotate an RTN vector to the inertial frame with the RTN basis of (r, v)."""
     x, y, z = r
@@ -190,18 +150,23 @@ def _rtn_to_inertial(r, v, a_rtn):
                      a_r * uz + a_t * tz + a_n * nz])
 
 
-def _kepler_rhs(t, y):
-    r = y[:3]
-    r_norm = math.sqrt(r @ r)
-    rates = np.zeros_like(y)
-    rates[:3] = y[3:6]
-    rates[3:6] = -r / r_norm ** 3
-    return rates
-
-
-def _thrust_rhs(spline, has_mass, exhaust_velocity):
+def _gravity_rhs(perturbations):
+    """Coast right-hand side: two-body gravity plus the perturbations [(force, values)]."""
     def rhs(t, y):
-        rates = _kepler_rhs(t, y)
+        r = y[:3]
+        r_norm = math.sqrt(r @ r)
+        rates = np.zeros_like(y)
+        rates[:3] = y[3:6]
+        rates[3:6] = -r / r_norm ** 3
+        for force, values in perturbations:
+            rates[3:6] += force.inertial(r, values)
+        return rates
+    return rhs
+
+
+def _thrust_rhs(gravity, spline, has_mass, exhaust_velocity):
+    def rhs(t, y):
+        rates = gravity(t, y)
         vector = spline(t)
         if has_mass:
             rates[6] = -math.sqrt(vector @ vector) / exhaust_velocity
@@ -211,8 +176,9 @@ def _thrust_rhs(spline, has_mass, exhaust_velocity):
     return rhs
 
 
-def _segments(control, units):
+def _segments(control, units, perturbations):
     """Yield (t0, t1, rhs) in TU: the thrust arcs and the coasts around them."""
+    gravity = _gravity_rhs(perturbations)
     time_unit = units.time_s
     scale = units.force_n if control.has_mass else units.acceleration_m_s2
     exhaust_velocity = (control.exhaust_velocity_m_s / units.velocity_m_s
@@ -221,24 +187,27 @@ def _segments(control, units):
     for arc in control.arcs:
         t = np.asarray(arc.time_s, dtype=float) / time_unit
         if t[0] > now:
-            yield now, t[0], _kepler_rhs
+            yield now, t[0], gravity
         spline = make_interp_spline(t, np.asarray(arc.rtn, dtype=float) / scale,
                                     k=SPLINE_DEGREE, axis=0)
-        yield t[0], min(t[-1], end), _thrust_rhs(spline, control.has_mass, exhaust_velocity)
+        yield t[0], min(t[-1], end), _thrust_rhs(gravity, spline, control.has_mass,
+                                                 exhaust_velocity)
         now = t[-1]
     if end > now:
-        yield now, end, _kepler_rhs
+        yield now, end, gravity
 
 
-def propagate_cartesian(control, units, r0, v0, rtol=RTOL, atol=ATOL):
+def propagate_cartesian(control, units, r0, v0, rtol=RTOL, atol=ATOL, perturbations=()):
     """
     Fly a ControlHistory from (r0 [DU], v0 [DU/TU]) in Cartesian coordinates with DOP853.
+
+    :param perturbations: sequence of (force class of `forces`, its canonical values).
 
     :return: (state, evaluations): state = (r [DU], v [DU/TU]) or (r, v, m [m0]) at the end.
     """
     state = np.concatenate([r0, v0, [1.0] if control.has_mass else []])
     evaluations = 0
-    for t0, t1, rhs in _segments(control, units):
+    for t0, t1, rhs in _segments(control, units, perturbations):
         if t1 <= t0:
             continue
         result = solve_ivp(rhs, (t0, t1), state, method='DOP853', rtol=rtol, atol=atol)
@@ -256,7 +225,7 @@ def wrap_angle(angle):
 
 
 def certify_control(control, units, initial_mee, target_elements, final_longitude_rad,
-                    rtol=RTOL, atol=ATOL):
+                    rtol=RTOL, atol=ATOL, perturbations=()):
     """
     Re-propagate a control history and measure its terminal errors against a target.
 
@@ -265,10 +234,12 @@ def certify_control(control, units, initial_mee, target_elements, final_longitud
     :param initial_mee: departure (p [DU], ex, ey, ix, iy, L [rad]).
     :param target_elements: target (p [DU], ex, ey, ix, iy).
     :param final_longitude_rad: target true longitude at arrival (unwrapped) [rad].
+    :param perturbations: sequence of (force class of `forces`, its canonical values).
     :return: a Certificate.
     """
     r0, v0 = elements.mee_to_cartesian(np.asarray(initial_mee, dtype=float), 1.0)
-    state, evaluations = propagate_cartesian(control, units, r0, v0, rtol, atol)
+    state, evaluations = propagate_cartesian(control, units, r0, v0, rtol, atol,
+                                             perturbations)
     final = elements.cartesian_to_mee(state[:3], state[3:6], 1.0)
     longitude_error = wrap_angle(final[5] - final_longitude_rad)
     final[5] = final_longitude_rad + longitude_error
@@ -279,22 +250,26 @@ def certify_control(control, units, initial_mee, target_elements, final_longitud
                        mass, final, evaluations)
 
 
+def spec_perturbations(spec):
+    """Return the perturbations of a spec as (force class, canonical values) pairs."""
+    return tuple((force, force.values(spec)) for force in forces.active(spec))
+
+
 def certify_solution(solution, samples_per_revolution=SAMPLES_PER_REVOLUTION, rtol=RTOL,
                      atol=ATOL):
     """
-    Certify a Solution: fly its sampled control history to the target.
+    Certify a Solution: fly the control history of its extremal to the target.
 
-    Power-limited solutions fly their acceleration history; constant-thrust ones their
-    bang-bang thrust arcs with the mass integrated (`sample_constant_thrust_control`).
+    The control is the extremal's `control_history` (power-limited: the acceleration
+    history; constant thrust: the bang-bang thrust arcs with the mass integrated), flown in
+    the force model of the spec.
 
     :return: a Certificate (element errors against the target orbit, true longitude error
         against Kf, time of flight, final mass for constant thrust).
     """
-    geometry = solution.trajectory.geometry
-    if solution.spec.problem == 'power_limited':
-        control = sample_power_limited_control(solution, samples_per_revolution)
-    else:
-        control = sample_constant_thrust_control(solution, samples_per_revolution)
+    trajectory = solution.trajectory
+    geometry = trajectory.geometry
+    control = trajectory.control_history(samples_per_revolution)
     initial = np.concatenate([geometry.x0[:5], [geometry.k0]])
     return certify_control(control, solution.spec.units, initial, geometry.xf[:5],
-                           geometry.kf, rtol, atol)
+                           geometry.kf, rtol, atol, spec_perturbations(solution.spec))

@@ -25,39 +25,56 @@ for the moving end point: dy/dz = Phi_y - F_y (dK/dz) / (dK/ds) (method.md pitfa
 Minimum-time extremals have no switches and are integrated in K.
 """
 
+import math
+import time
+
 import numpy as np
 from scipy.optimize import brentq
 
-from . import integrators
-from .integrators import CT_PARAMETERS, reset
-from .power_limited import Geometry
+from . import certificate, contract, integrators
+from .integrators import reset
+from .power_limited import costate_scale, Geometry, PowerLimited
 
 S_LIMIT = 1e15
 """Upper bound of the regularised variable s: the event K(s) = Kf always comes first."""
 LM_INDEX = 6
 """Index of l_m among the seven costates (lambda, l_m)."""
+COSTATES = integrators.COSTATES + ('l_m',)
+"""The seven costates of the constant-thrust problems, in the order of Solution.costates."""
+THRUST_SCREEN_FACTOR = 3.0
+"""A constant-thrust transfer is refused at once when the power-limited transfer over the same
+angular range needs an rms acceleration above this multiple of T/m0. The power-limited
+extremal minimises the integral of a^2 dt, which a flyable transfer (|a| <= T/m) can only
+raise; the factor leaves room for a longer flight time and the mass loss. Below it, an
+infeasible transfer ends as a stalled continuation instead."""
 
 
 class ConstantThrustProblem:
-    """Shooting function of the blended constant-thrust problem for one TransferSpec."""
+    """
+    Shooting function of the blended constant-thrust problem for one TransferSpec.
 
-    def __init__(self, spec, sigma):
+    :param throttle_form: 'full' (minimum time) or a smoothing of `dynamics.SWITCH_SMOOTHINGS`.
+    :param regularised: integrate in s, dK/ds = sqrt(S^2 + eps_S), up to the event K = Kf.
+    """
+
+    def __init__(self, spec, sigma, throttle_form, regularised):
         self.spec = spec
         self.geometry = Geometry(spec)
-        self.minimum_time = spec.problem == 'min_time'
-        self.form = 'full' if self.minimum_time else spec.solver['smoothing_function']
-        self.regularised = not self.minimum_time
+        self.form = throttle_form
+        self.regularised = regularised
         self.homotopy = spec.solver['homotopy']
         units, craft = spec.units, spec.spacecraft
         self.free = self.geometry.free + [LM_INDEX]
-        self.rows = self.geometry.free + [LM_INDEX]
-        self.pars = dict.fromkeys(CT_PARAMETERS, 0.0)
+        self.compiled = integrators.constant_thrust_variational(
+            spec.solver['integrator_tolerance'], self.form, self.regularised, self.homotopy,
+            self.geometry.perturbations)
+        layout = self.compiled.layout
+        self.rows = layout.index([integrators.STATES[i] for i in self.geometry.free] + ['l_m'])
+        self.pars = dict.fromkeys(integrators.CT_PARAMETERS, 0.0)
         self.pars.update(sigma=sigma, thrust=craft.thrust_n / units.force_n,
                          exhaust_velocity=units.exhaust_velocity(craft.isp_s),
-                         k_final=self.geometry.kf)
-        self.integrator, self.rhs = integrators.constant_thrust_variational(
-            spec.solver['integrator_tolerance'], self.form, self.regularised, self.homotopy)
-        self.target = np.concatenate([self.geometry.xf, [0.0]])[self.rows]
+                         k_final=self.geometry.kf, **self.geometry.force_values)
+        self.target = np.append(self.geometry.xf[self.geometry.free], 0.0)  # l_m(Kf) = 0
         self.last_steps = 0
         self.interrupt = integrators.NO_INTERRUPT
 
@@ -67,7 +84,7 @@ class ConstantThrustProblem:
 
     def parameters(self, tau):
         """Runtime parameter vector at continuation parameter tau."""
-        return [tau if name == 'tau' else self.pars[name] for name in CT_PARAMETERS]
+        return self.compiled.layout.par_values({**self.pars, 'tau': tau})
 
     def full_costates(self, z):
         """Seven costates (lambda, l_m) from the unknowns z."""
@@ -75,41 +92,47 @@ class ConstantThrustProblem:
         costates[self.free] = z
         return costates
 
-    def initial_state(self, costates):
-        """Extremal state at departure: x0, m0 = 1, costates (and K0 when regularised)."""
+    def initial_values(self, costates):
+        """Name -> value at departure: x0, m0 = 1, the costates, K0 (in s) and t = 0."""
         g = self.geometry
-        state = np.concatenate([g.x0, [1.0], costates])
-        return np.append(state, g.k0) if self.regularised else state
+        values = dict(zip(integrators.STATES + ('m',) + COSTATES,
+                          np.concatenate([g.x0, [1.0], costates])))
+        values.update(K=g.k0, t=0.0)
+        return values
+
+    def start(self):
+        """Independent variable at departure: s = 0, or K0 when integrated in K."""
+        return 0.0 if self.regularised else self.geometry.k0
 
     def shoot(self, z, tau):
         """Terminal values y = (x(Kf)[free], l_m(Kf)), dy/dz and dy/dtau."""
-        g = self.geometry
-        state0 = self.initial_state(self.full_costates(z))
-        n, n_args = len(state0), 8
-        sensitivities = np.zeros((n, n_args))
-        sensitivities[7:14, :7] = np.eye(7)
-        ta = reset(self.integrator, np.concatenate([state0, sensitivities.ravel()]),
-                   0.0 if self.regularised else g.k0, self.parameters(tau))
+        layout = self.compiled.layout
+        pars = self.parameters(tau)
+        ta = reset(self.compiled.integrator,
+                   layout.initial_state(self.initial_values(self.full_costates(z))),
+                   self.start(), pars)
         self.last_steps = self._propagate(ta)
-        final = ta.state[:n].copy()
-        phi = ta.state[n:].reshape(n, n_args)
+        final = ta.state[:len(layout.states)].copy()
+        phi = layout.sensitivities(ta.state)
         if self.regularised:
-            rate = self.rhs(final, pars=np.array(self.parameters(tau))[:self.rhs.nparams])
-            phi = phi - np.outer(rate, phi[-1]) / rate[-1]
-        index = self.geometry.free + [13]
-        jac = phi[np.ix_(index, self.free)]
-        return final[index], jac, phi[index, 7]
+            rhs = self.compiled.functions['rhs']
+            rate = rhs(final, pars=integrators.function_pars(rhs, pars))
+            k_row = layout.index('K')
+            phi = phi - np.outer(rate, phi[k_row]) / rate[k_row]
+        columns = [layout.arguments.index(COSTATES[i]) for i in self.free]
+        jac = phi[np.ix_(self.rows, columns)]
+        return final[self.rows], jac, phi[self.rows, layout.arguments.index('tau')]
 
     def terminal(self, z, tau):
         """Return the terminal values y alone, without variational equations (cheaper)."""
-        g = self.geometry
-        ta, _ = integrators.constant_thrust_extremal(
-            self.spec.solver['integrator_tolerance'], self.form, self.regularised, self.homotopy)
-        state0 = self.initial_state(self.full_costates(z))
-        reset(ta, np.append(state0, 0.0), 0.0 if self.regularised else g.k0,
-              self.parameters(tau))
-        self._propagate(ta)
-        return ta.state[g.free + [13]].copy()
+        compiled = integrators.constant_thrust_extremal(
+            self.spec.solver['integrator_tolerance'], self.form, self.regularised, self.homotopy,
+            self.geometry.perturbations)
+        reset(compiled.integrator,
+              compiled.layout.initial_state(self.initial_values(self.full_costates(z))),
+              self.start(), self.parameters(tau))
+        self._propagate(compiled.integrator)
+        return compiled.integrator.state[self.rows].copy()
 
     def _propagate(self, ta):
         """Propagate a reset integrator to K = Kf (event in s, or end time in K); steps taken."""
@@ -151,42 +174,32 @@ class _FixedTargetSystem:
             return np.full(self.size, np.nan)
 
 
-def stages(spec):
-    """Homotopy stages [(label, (w0, w1, eps0, eps1, eps_s0, eps_s1))] for this spec."""
-    s = spec.solver
-    if spec.problem == 'min_time':
-        return [('power_limited_to_min_time', (0.0, 1.0, 1.0, 0.0, s['eps_s'], 0.0))]
-    eps1, eps2 = s['smoothing'], s['final_smoothing']
-    eps_s_scale = s['eps_s'] / eps1 ** 2
-    result = [('power_limited_to_fuel_optimal', (0.0, 1.0, 1.0, eps1 - 1.0, 0.0, eps_s_scale))]
-    if eps2 < eps1:
-        result.append(('sharpen_switches', (1.0, 0.0, eps1, eps2 - eps1, 0.0, eps_s_scale)))
-    return result
-
-
-class ConstantThrustTrajectory:
+class ConstantThrustTrajectory(contract.Extremal):
     """The constant-thrust extremal of given costates at the end of the homotopy."""
 
     def __init__(self, problem, costates):
         self.spec = problem.spec
         self.geometry = problem.geometry
         self.regularised = problem.regularised
-        self.parameters = problem.parameters(1.0)
+        self.pars = problem.parameters(1.0)
+        self.values = dict(zip(problem.compiled.layout.parameters, self.pars))
         self.costates = np.asarray(costates, dtype=float)
-        self.integrator, self.outputs = integrators.constant_thrust_extremal(
+        self.compiled = integrators.constant_thrust_extremal(
             self.spec.solver['integrator_tolerance'], problem.form, problem.regularised,
-            problem.homotopy)
+            problem.homotopy, self.geometry.perturbations)
+        self.start = problem.start()
+        self.initial_state = self.compiled.layout.initial_state(
+            problem.initial_values(self.costates))
         self._dense = None
+
+    def _column(self, name):
+        return self.compiled.layout.index(name)
 
     def _propagate(self):
         """Dense output of the whole extremal (cached): heyoka continuous output in s or K."""
         if self._dense is None:
             g = self.geometry
-            state = np.concatenate([g.x0, [1.0], self.costates])
-            if self.regularised:
-                state = np.append(state, g.k0)
-            ta = reset(self.integrator, np.append(state, 0.0),
-                       0.0 if self.regularised else g.k0, self.parameters)
+            ta = reset(self.compiled.integrator, self.initial_state, self.start, self.pars)
             end = S_LIMIT if self.regularised else g.kf
             outcome = ta.propagate_until(end, max_steps=g.max_steps, c_output=True)
             expected = -1 if self.regularised else int(integrators.hy.taylor_outcome.time_limit)
@@ -194,17 +207,17 @@ class ConstantThrustTrajectory:
                 raise integrators.IntegrationError(f'extremal stopped with {outcome[0]}')
             dense, end = outcome[4], ta.time
             grid = np.append(dense.times[:-1], end)
-            self._dense = (dense, end, grid, dense(grid)[:, -2 if self.regularised else 0])
+            k_grid = dense(grid)[:, self._column('K')] if self.regularised else grid
+            self._dense = (dense, end, grid, k_grid)
         return self._dense[:2]
 
     def _step_grid(self):
         """Independent variable at the integrator's steps, and K there (K-mode: K twice)."""
         self._propagate()
-        grid = self._dense[2]
-        return grid, (self._dense[3] if self.regularised else grid)
+        return self._dense[2], self._dense[3]
 
     def _states_at(self, k):
-        """States (n, 16 or 15) at longitudes k: invert K(s) on the dense output when in s."""
+        """States at longitudes k: invert K(s) on the dense output when in s."""
         dense, end = self._propagate()
         k = np.asarray(k, dtype=float)
         if not self.regularised:
@@ -213,33 +226,35 @@ class ConstantThrustTrajectory:
         s = np.interp(k, k_grid, grid)
         for _ in range(4):
             states = dense(np.clip(s, 0.0, end))
-            rate = self._stretch(states)
-            s = s - (states[:, 14] - k) / rate
+            s = s - (states[:, self._column('K')] - k) / self._stretch(states)
         return dense(np.clip(s, 0.0, end)), k
 
     def _stretch(self, states):
         """dK/ds = sqrt(S^2 + eps_S) at the given states."""
-        values = self._evaluate_outputs(states, states[:, 14])
-        p = dict(zip(CT_PARAMETERS, self.parameters))
+        switching = self._evaluate_outputs(states)[0]
+        p = self.values
         eps = p['eps0'] + p['eps1']
-        return np.sqrt(values[0] ** 2 + p['eps_s0'] + p['eps_s1'] * eps ** 2)
+        return np.sqrt(switching ** 2 + p['eps_s0'] + p['eps_s1'] * eps ** 2)
 
-    def _evaluate_outputs(self, states, k):
-        n = 15 if self.regularised else 14
-        pars = np.tile(np.array(self.parameters)[:self.outputs.nparams, None], (1, len(states)))
+    def _evaluate_outputs(self, states, k=None):
+        """(S, delta, u_r, u_t, u_n) at states (in K: at the longitudes k)."""
+        outputs = self.compiled.functions['outputs']
+        n = self._column('t')  # the outputs read every state but the time quadrature
+        pars = integrators.function_pars(outputs, self.pars, len(states))
         if self.regularised:
-            return self.outputs(states[:, :n].T.copy(), pars=pars)
-        return self.outputs(states[:, :n].T.copy(), pars=pars, time=np.asarray(k))
+            return outputs(states[:, :n].T.copy(), pars=pars)
+        return outputs(states[:, :n].T.copy(), pars=pars, time=np.asarray(k))
 
     def sample(self, k):
         """Canonical histories at longitudes k: states, t, accel, mass, throttle, S."""
         states, k = self._states_at(k)
         switching, throttle, *direction = self._evaluate_outputs(states, k)
-        thrust = dict(zip(CT_PARAMETERS, self.parameters))['thrust']
-        mass = states[:, 6]
-        accel = (throttle * thrust / mass)[:, None] * np.array(direction).T
-        return {'k': k, 'mee_lk': states[:, :6], 'costates': states[:, 7:14], 't': states[:, -1],
-                'accel': accel, 'mass': mass, 'throttle': throttle, 'switching': switching}
+        mass = states[:, self._column('m')]
+        accel = (throttle * self.values['thrust'] / mass)[:, None] * np.array(direction).T
+        costates = states[:, self.compiled.layout.index(COSTATES)]
+        return {'k': k, 'mee_lk': states[:, :6], 'costates': costates,
+                't': states[:, self._column('t')], 'accel': accel, 'mass': mass,
+                'throttle': throttle, 'switching': switching}
 
     def thrust_arcs(self):
         """
@@ -248,6 +263,7 @@ class ConstantThrustTrajectory:
         Sign changes of S are looked for between the integrator's steps in s (the
         regularisation crowds steps around every switch, so none is stepped over) and
         located by Brent's method on the dense output, to the integrator's accuracy.
+        Minimum-time extremals (in K, full throttle) have one arc, the whole transfer.
         """
         g = self.geometry
         if not self.regularised:
@@ -259,22 +275,21 @@ class ConstantThrustTrajectory:
         for i in np.flatnonzero(on[1:] != on[:-1]):
             s = brentq(lambda s: self._switching(dense(np.array([s])))[0], grid[i],
                        grid[i + 1], xtol=1e-15, rtol=4 * np.finfo(float).eps)
-            edges.append(float(dense(np.array([s]))[0, 14]))
+            edges.append(float(dense(np.array([s]))[0, self._column('K')]))
         bounds = ([g.k0] if on[0] else []) + edges + ([g.kf] if on[-1] else [])
         return list(zip(bounds[0::2], bounds[1::2]))
 
     def _switching(self, states):
         """Return the switching function S at states of the regularised extremal."""
-        return self._evaluate_outputs(states, states[:, 14])[0]
+        return self._evaluate_outputs(states)[0]
 
-    # Sampling in the regularised variable s, for the switching-function figures and
-    # switching.csv of `storage` and `plots` (issue 5); kept apart from the solver's code.
     def sample_in_s(self, count):
         """
         Sample S, the throttle and K uniformly in the regularised variable s (fuel-optimal).
 
         s is the solver's independent variable, dK/ds = sqrt(S^2 + eps_S), s = 0 at
-        departure; the samples come from the dense output of the extremal.
+        departure; the samples come from the dense output of the extremal (for the
+        switching-function figures and switching.csv).
 
         :param count: number of samples from s = 0 to the final s (K = Kf), count >= 2.
         :return: dict of 's', 'k' [rad], 'switching' S and 'throttle' (arrays of count), or
@@ -285,5 +300,196 @@ class ConstantThrustTrajectory:
         dense, end = self._propagate()
         s = np.linspace(0.0, end, count)
         states = dense(s)
-        switching, throttle, *_ = self._evaluate_outputs(states, states[:, 14])
-        return {'s': s, 'k': states[:, 14], 'switching': switching, 'throttle': throttle}
+        switching, throttle, *_ = self._evaluate_outputs(states)
+        return {'s': s, 'k': states[:, self._column('K')], 'switching': switching,
+                'throttle': throttle}
+
+    def control_history(self, samples_per_revolution):
+        """
+        Sample the bang-bang control as thrust-force arcs [N, RTN] for the certificate.
+
+        The throttle is exactly on or off: on between consecutive zeros of the switching
+        function (`thrust_arcs`), off elsewhere, whatever the smoothing of the solver. The
+        direction is A/|A| of the extremal, the force the full thrust; the mass is left to
+        the re-propagation.
+        """
+        craft = self.spec.spacecraft
+        arcs = []
+        for k_start, k_end in self.thrust_arcs():
+            count = max(certificate.SPLINE_DEGREE + 1,
+                        int(math.ceil(samples_per_revolution * (k_end - k_start)
+                                      / (2 * math.pi))))
+            history = self.profile_at(np.linspace(k_start, k_end, count + 1))
+            accel = history.accel_rtn_m_s2
+            direction = accel / np.linalg.norm(accel, axis=1)[:, None]
+            arcs.append(certificate.ControlArc(history.time_s, craft.thrust_n * direction))
+        duration = self.profile_at([self.geometry.kf]).time_s[-1]
+        return certificate.control_from_thrust_arcs(arcs, duration, craft.exhaust_velocity_m_s,
+                                                    craft.mass_kg)
+
+
+class ConstantThrust(contract.Problem):
+    """
+    What the fuel-optimal and minimum-time problems share: start, screen, stages, polish.
+
+    Subclasses give `regularised`, `throttle_form()` and `stages()`.
+    """
+
+    regularised = None
+
+    def throttle_form(self):
+        """'full' (delta = 1) or the smoothing of the throttle."""
+        raise NotImplementedError
+
+    def stages(self):
+        """Homotopy stages [(label, (w0, w1, eps0, eps1, eps_s0, eps_s1))]."""
+        raise NotImplementedError
+
+    def shooting(self, spec):
+        """Return the ConstantThrustProblem (shooting function) of this problem for `spec`."""
+        return ConstantThrustProblem(spec, costate_scale(spec), self.throttle_form(),
+                                     self.regularised)
+
+    def unknown_names(self):
+        """Costates of the free elements, and l_m."""
+        return tuple(COSTATES[i] for i in Geometry(self.spec).free + [LM_INDEX])
+
+    def costate_names(self):
+        """Return the seven costates (lambda, l_m)."""
+        return COSTATES
+
+    def condition_names(self):
+        """Return the free terminal elements (target elements, L_K(Kf) = 0) and l_m(Kf) = 0."""
+        return tuple(integrators.STATES[i] for i in Geometry(self.spec).free) + ('l_m',)
+
+    def trajectory(self, costates):
+        """Return the extremal of these seven costates at the end of the homotopy (tau = 1)."""
+        problem = self.shooting(self.spec)
+        problem.set_stage(*final_path(self.stages()[-1][1]))
+        return ConstantThrustTrajectory(problem, costates)
+
+    def solve(self, run, warm):
+        """
+        Solve from the power-limited solution (sigma = T c, l_m0 = 0) through the stages.
+
+        Seven warm costates are corrected by Newton on the final problem; six start the
+        power-limited stage.
+        """
+        warm = None if warm is None else np.asarray(warm, dtype=float)
+        if warm is not None and len(warm) == len(COSTATES):
+            return self._continue(run, warm, None)
+        result, costates = PowerLimited(self.spec).solve_stage(run, warm, final=False)
+        trajectory = PowerLimited(self.spec).trajectory(costates)
+        if not result.converged:
+            return run.solution(False, result.status, run.message(result, PowerLimited.name),
+                                result.max_residual, 0.0, costates, trajectory)
+        ratio, refusal = thrust_screen(self.spec, trajectory)
+        run.stats['thrust_screen_ratio'] = ratio
+        if refusal is not None:
+            return run.solution(False, 'infeasible', refusal, result.max_residual, 0.0,
+                                np.append(costates, 0.0), trajectory)
+        # Petukhov's eq. 30 starts from the costates of H = sigma k A.A / 2: twice ours.
+        scale = 2.0 if self.spec.solver['homotopy'] == 'petukhov_eq30' else 1.0
+        return self._continue(run, np.append(scale * costates, 0.0), self.stages())
+
+    def _continue(self, run, warm, plan):
+        """Constant-thrust stages from warm costates (plan None: Newton on the final problem)."""
+        label, result, z = 'warm_start', None, None
+        if plan is not None:
+            problem = run.problem(self.shooting)
+            z = warm[problem.free]
+            for label, path in plan:
+                problem.set_stage(*path)
+                result = run.continue_stage(label, problem, problem.system(), z,
+                                            run.stage_end_tolerance())
+                if not result.converged:
+                    break
+                z = result.z
+        if result is None or (result.converged and run.polish):
+            problem = run.problem(self.shooting, coarse=False)
+            problem.set_stage(*final_path(self.stages()[-1][1]))
+            z = warm[problem.free] if z is None else z
+            label = 'polish' if result is not None else label
+            result = run.continue_stage(label, problem, problem.system(), z, None)
+        costates = problem.full_costates(result.z)
+        solution = run.solution(result.converged, result.status, run.message(result, label),
+                                result.max_residual, result.tau, costates,
+                                ConstantThrustTrajectory(problem, costates), finish=False)
+        if solution.converged:
+            started = time.perf_counter()
+            solution.certificate = certificate.certify_solution(solution).as_dict()
+            run.stats['certificate_time_s'] = time.perf_counter() - started
+        solution.stats = run.finish()
+        return solution
+
+
+class FuelOptimal(ConstantThrust):
+    """
+    Maximum final mass at constant thrust: smoothed bang-bang throttle, integrated in s.
+
+    Stage 1: w = tau, eps = 1 - tau + eps1 tau (Petukhov 2019, eq. 26); stage 2 (when
+    solver.final_smoothing < solver.smoothing): w = 1, eps from eps1 to eps2, eps_S scaled
+    like eps^2 so that the switches become sharp enough to be flown on/off.
+    """
+
+    name = 'fuel_optimal'
+    regularised = True
+
+    def throttle_form(self):
+        """Return the smoothing of solver.smoothing_function."""
+        return self.spec.solver['smoothing_function']
+
+    def stages(self):
+        """Return the blend to the smoothed fuel-optimal problem, then the switch sharpening."""
+        s = self.spec.solver
+        eps1, eps2 = s['smoothing'], s['final_smoothing']
+        eps_s_scale = s['eps_s'] / eps1 ** 2
+        result = [('power_limited_to_fuel_optimal',
+                   (0.0, 1.0, 1.0, eps1 - 1.0, 0.0, eps_s_scale))]
+        if eps2 < eps1:
+            result.append(('sharpen_switches', (1.0, 0.0, eps1, eps2 - eps1, 0.0, eps_s_scale)))
+        return result
+
+
+class MinimumTime(ConstantThrust):
+    """Minimum flight time at full thrust (delta = 1: no switches), integrated in K."""
+
+    name = 'min_time'
+    regularised = False
+
+    def throttle_form(self):
+        """Full throttle throughout."""
+        return 'full'
+
+    def stages(self):
+        """One stage: the blend w = tau from the power-limited Hamiltonian."""
+        return [('power_limited_to_min_time', (0.0, 1.0, 1.0, 0.0, self.spec.solver['eps_s'],
+                                               0.0))]
+
+
+def final_path(path):
+    """Freeze a path at its end point: a warm start or a polish is only corrected by Newton."""
+    w0, w1, eps0, eps1, eps_s0, eps_s1 = path
+    eps_final = eps0 + eps1
+    return (w0 + w1, 0.0, eps_final, 0.0, eps_s0 + eps_s1 * eps_final ** 2, 0.0)
+
+
+def thrust_screen(spec, trajectory):
+    """
+    Compare the power-limited transfer's rms acceleration with the thruster's T/m0.
+
+    :return: (ratio, message): ratio = a_rms / (T/m0), and a refusal message when the ratio
+        exceeds THRUST_SCREEN_FACTOR (else None).
+    """
+    end = trajectory.sample([trajectory.geometry.k0, trajectory.geometry.kf])
+    units, craft = spec.units, spec.spacecraft
+    rms = math.sqrt(2.0 * end['energy'][-1] / end['t'][-1]) * units.acceleration_m_s2
+    available = craft.thrust_n / craft.mass_kg
+    ratio = rms / available
+    if ratio <= THRUST_SCREEN_FACTOR:
+        return ratio, None
+    return ratio, (f'spacecraft.thrust_n: {craft.thrust_n:g} N cannot make this transfer in '
+                   f'{spec.revolutions:g} revolutions: the power-limited transfer over the same '
+                   f'angular range needs an rms acceleration of {rms:.3e} m/s^2, {ratio:.1f} '
+                   f'times the {available:.3e} m/s^2 the thrust gives at departure (raise the '
+                   f'thrust or the revolutions)')

@@ -168,7 +168,8 @@ def continue_to_one(system, z0, settings, progress=None, cancel=None):
     """
     Follow f(z, tau) = 0 from (z0, tau = 0) to tau = 1.
 
-    :param system: callable (z, tau) -> (f, df/dz, df/dtau), numpy arrays.
+    :param system: callable (z, tau) -> (f, df/dz, df/dtau), numpy arrays, with a method
+        `residual(z, tau)` -> f alone (cheaper: no derivatives), `contract.Problem` rule 4.
     :param z0: unknowns at tau = 0, where f(z0, 0) is zero (or is first corrected to zero).
     :param settings: a ContinuationSettings.
     :param progress: optional callable(tau, max_residual, step) called after every accepted step.
@@ -187,7 +188,7 @@ def continue_to_one(system, z0, settings, progress=None, cancel=None):
         return ContinuationResult(z, tau, converged, status, message, residual, jac, steps,
                                   rejected, evaluate.evaluations, evaluate.residual_evaluations)
 
-    cheap = evaluate.residual if hasattr(system, 'residual') else None
+    cheap = evaluate.residual
 
     try:
         ok, z, f, jac, f_tau, _ = newton(evaluate, z, 0.0, settings.corrector_tolerance,

@@ -102,6 +102,35 @@ def power_limited_acceleration(x, lam, K, sigma):
     return tuple(factor * component for component in accel)
 
 
+def perturbing_acceleration(x, K, perturbations, parameters):
+    """
+    Sum of the RTN accelerations of `perturbations` (classes of `forces`) at x, K [DU/TU^2].
+
+    :param parameters: mapping from each runtime parameter name the perturbations read to its
+        heyoka expression (a `hy.par` entry of the compiled system).
+    :return: (a_r, a_t, a_n), or None when the list is empty (the Keplerian field).
+    """
+    total = None
+    for force in perturbations:
+        accel = force.rtn(x, K, tuple(parameters[name] for name in force.parameters))
+        total = accel if total is None else tuple(a + b for a, b in zip(total, accel))
+    return total
+
+
+def drift_hamiltonian(x, lam, K, accel):
+    """
+    Return lambda . dx/dK under a perturbing acceleration: the term every Hamiltonian gains.
+
+    lambda . (p^2/q^3) M a = (p^2/q^3) A . a with the primer-like vector A = M^T lambda, written
+    so that A is shared with the control terms of the Hamiltonian. The perturbation does not
+    depend on the control, so the maximisation over the thrust is unchanged and the
+    Hamiltonian of each problem is its Keplerian one plus this term; the costate equations
+    then follow by symbolic differentiation as before.
+    """
+    primer, q = primer_vector(x, lam, K)
+    return x[0] ** 2 / q ** 3 * sum(a * b for a, b in zip(primer, accel))
+
+
 def canonical_equations(hamiltonian, x, lam):
     """Return [(x_i, dH/dlambda_i)] + [(lambda_i, -dH/dx_i)] as heyoka ODE pairs."""
     return ([(xi, hy.diff(hamiltonian, li)) for xi, li in zip(x, lam)]

@@ -2,27 +2,91 @@
 Compiled heyoka integrators of the extremal systems, built once per process and reused.
 
 Compiling an integrator costs about a second (method.md, pitfall 7), so each system is
-compiled once per (system, tolerance) and every request changes only the initial state, the
-initial longitude and the runtime parameters (`hy.par`). The power-limited systems have one
-parameter, par[0] = sigma, the costate scale of `dynamics.power_limited_hamiltonian`.
+compiled once per (system, tolerance, perturbations) and every request changes only the
+initial state, the initial longitude and the runtime parameters (`hy.par`). Perturbations
+(`forces`) enter by name: their coefficients are runtime parameters, so a new J2 value does
+not recompile, and without perturbations the Keplerian equations are compiled unchanged.
 
-State layouts (canonical units, independent variable K [rad]):
-
-- power-limited variational: x (6), lambda (6), then d(x, lambda)/d lambda0 row-major
-  (component i, argument j at 12 + 6 i + j);
-- power-limited extremal: x (6), lambda (6), t [TU], J1 = 1/2 integral a^2 dt [DU^2/TU^3].
+Every compiled system comes with its `Layout`: the names of its state components, of its
+runtime parameters and of the arguments of its variational equations, used by name
+everywhere (canonical units, independent variable K [rad] or s).
 """
 
+from dataclasses import dataclass
 import functools
 import time
 
 import heyoka as hy
 import numpy as np
 
-from . import dynamics
+from . import dynamics, forces
 
 COMPILE_SECONDS = {}
 """Wall time [s] spent compiling each cached integrator, keyed like the cache."""
+
+COSTATES = dynamics.COSTATE_NAMES
+STATES = dynamics.STATE_NAMES
+
+
+@dataclass(frozen=True)
+class Layout:
+    """
+    What each entry of one compiled system is.
+
+    :ivar states: names of the state components in order (before any sensitivities).
+    :ivar parameters: names of the runtime parameters hy.par[0], hy.par[1], ... in order.
+    :ivar arguments: names of the variational arguments (states at departure, or runtime
+        parameters), the columns of the sensitivity block that follows the states row-major
+        (d state i / d argument j at len(states) + len(arguments) i + j); () without one.
+    """
+
+    states: tuple
+    parameters: tuple
+    arguments: tuple = ()
+
+    def index(self, names):
+        """Index (a name) or list of indices (a sequence of names) of state components."""
+        if isinstance(names, str):
+            return self.states.index(names)
+        return [self.states.index(name) for name in names]
+
+    def par(self, name):
+        """Return the heyoka expression hy.par[i] of the runtime parameter `name`."""
+        return hy.par[self.parameters.index(name)]
+
+    def par_values(self, values):
+        """Runtime parameter vector from a mapping that names every parameter."""
+        return np.array([float(values[name]) for name in self.parameters])
+
+    def initial_state(self, values):
+        """
+        Full initial state from a mapping of every state name to its value.
+
+        A variational system gets its sensitivities at departure too: the identity on the
+        arguments that are states, zero for the arguments that are parameters.
+        """
+        state = np.array([float(values[name]) for name in self.states])
+        if not self.arguments:
+            return state
+        seeds = np.zeros((len(self.states), len(self.arguments)))
+        for j, name in enumerate(self.arguments):
+            if name in self.states:
+                seeds[self.states.index(name), j] = 1.0
+        return np.concatenate([state, seeds.ravel()])
+
+    def sensitivities(self, state):
+        """Return the (states x arguments) sensitivity block of a variational state vector."""
+        n = len(self.states)
+        return np.asarray(state[n:n + n * len(self.arguments)]).reshape(n, len(self.arguments))
+
+
+@dataclass(frozen=True)
+class Compiled:
+    """A compiled integrator, its layout and the compiled output functions (name -> cfunc)."""
+
+    integrator: object
+    layout: Layout
+    functions: dict
 
 
 def _timed(key, build):
@@ -32,45 +96,70 @@ def _timed(key, build):
     return value
 
 
-def _power_limited_system():
+def _parameter_map(parameters):
+    return {name: hy.par[i] for i, name in enumerate(parameters)}
+
+
+def _perturbation(x, K, perturbations, par):
+    """Perturbing RTN acceleration of a cache key of `forces.names` (None if empty)."""
+    return dynamics.perturbing_acceleration(x, K, forces.by_names(perturbations), par)
+
+
+def _with_drift(hamiltonian, x, lam, K, accel):
+    return hamiltonian if accel is None else hamiltonian + dynamics.drift_hamiltonian(
+        x, lam, K, accel)
+
+
+POWER_LIMITED_PARAMETERS = ('sigma',)
+"""Runtime parameters of the power-limited systems before the perturbations': sigma, the
+costate scale of `dynamics.power_limited_hamiltonian`."""
+
+
+def _power_limited_system(perturbations):
     x, lam = dynamics.state_variables()
-    sigma = hy.par[0]
-    hamiltonian = dynamics.power_limited_hamiltonian(x, lam, hy.time, sigma)
-    return x, lam, sigma, dynamics.canonical_equations(hamiltonian, x, lam)
+    parameters = POWER_LIMITED_PARAMETERS + forces.parameter_names(
+        forces.by_names(perturbations))
+    par = _parameter_map(parameters)
+    hamiltonian = dynamics.power_limited_hamiltonian(x, lam, hy.time, par['sigma'])
+    hamiltonian = _with_drift(hamiltonian, x, lam, hy.time,
+                              _perturbation(x, hy.time, perturbations, par))
+    return x, lam, par, parameters, dynamics.canonical_equations(hamiltonian, x, lam)
 
 
 @functools.lru_cache(maxsize=None)
-def power_limited_variational(tolerance):
+def power_limited_variational(tolerance, perturbations=()):
     """Integrator of the power-limited extremals with first-order variations wrt lambda0."""
     def build():
-        x, lam, _, system = _power_limited_system()
+        x, lam, _, parameters, system = _power_limited_system(perturbations)
         variational = hy.var_ode_sys(system, list(lam), order=1)
-        return hy.taylor_adaptive(variational, [1.0] + [0.0] * 11, tol=tolerance,
-                                  compact_mode=True, pars=[1.0])
-    return _timed(('power_limited_variational', tolerance), build)
+        layout = Layout(STATES + COSTATES, parameters, COSTATES)
+        integrator = hy.taylor_adaptive(variational, [1.0] + [0.0] * 11, tol=tolerance,
+                                        compact_mode=True, pars=[1.0] * len(parameters))
+        return Compiled(integrator, layout, {})
+    return _timed(('power_limited_variational', tolerance, perturbations), build)
 
 
 @functools.lru_cache(maxsize=None)
-def power_limited_extremal(tolerance):
-    """Integrator of the power-limited extremals with time and cost quadratures."""
+def power_limited_extremal(tolerance, perturbations=()):
+    """
+    Integrator of the power-limited extremals with time and cost quadratures.
+
+    State: x, lambda, t [TU], J1 = 1/2 integral a^2 dt [DU^2/TU^3]; function 'control':
+    (x, lambda; par sigma; time K) -> (a_r, a_t, a_n) [DU/TU^2] of the thrust.
+    """
     def build():
-        x, lam, sigma, system = _power_limited_system()
+        x, lam, par, parameters, system = _power_limited_system(perturbations)
         t, cost = hy.make_vars('t', 'J1')
-        accel = dynamics.power_limited_acceleration(x, lam, hy.time, sigma)
+        accel = dynamics.power_limited_acceleration(x, lam, hy.time, par['sigma'])
         dt_dk = dynamics.time_rate(x, hy.time)
         system = system + [(t, dt_dk),
                            (cost, 0.5 * sum(a ** 2 for a in accel) * dt_dk)]
-        return hy.taylor_adaptive(system, [1.0] + [0.0] * 13, tol=tolerance,
-                                  compact_mode=True, pars=[1.0])
-    return _timed(('power_limited_extremal', tolerance), build)
-
-
-@functools.lru_cache(maxsize=None)
-def power_limited_control():
-    """Compiled function (x, lambda; par sigma; time K) -> (a_r, a_t, a_n) [DU/TU^2]."""
-    x, lam = dynamics.state_variables()
-    accel = dynamics.power_limited_acceleration(x, lam, hy.time, hy.par[0])
-    return hy.cfunc(list(accel), vars=list(x) + list(lam))
+        layout = Layout(STATES + COSTATES + ('t', 'J1'), parameters)
+        integrator = hy.taylor_adaptive(system, [1.0] + [0.0] * 13, tol=tolerance,
+                                        compact_mode=True, pars=[1.0] * len(parameters))
+        control = hy.cfunc(list(accel), vars=list(x) + list(lam))
+        return Compiled(integrator, layout, {'control': control})
+    return _timed(('power_limited_extremal', tolerance, perturbations), build)
 
 
 class Interrupt:
@@ -111,9 +200,10 @@ def check_outcome(outcome, what):
 
 def reset(integrator, state, k0, pars):
     """
-    Set the initial longitude, state and parameters of a cached integrator.
+    Set the initial longitude (or s), the full state and the parameters of an integrator.
 
-    Parameters past those the integrator's system uses are ignored.
+    `pars` is the layout's whole parameter vector; heyoka sizes an integrator's parameters
+    to the highest index its equations and events use, so the tail it does not use is cut.
     """
     integrator.time = k0
     integrator.state[:] = state
@@ -121,16 +211,20 @@ def reset(integrator, state, k0, pars):
     return integrator
 
 
-def variational_initial_state(x0, lam0):
-    """Return the variational initial state (x0, lam0, dx0/dlam0 = 0, dlam0/dlam0 = I)."""
-    n = len(lam0)
-    sensitivities = np.vstack([np.zeros((len(x0), n)), np.eye(n)])
-    return np.concatenate([x0, lam0, sensitivities.ravel()])
+def function_pars(function, pars, count=None):
+    """
+    Parameter argument of a compiled function of a system with runtime parameters `pars`.
+
+    A heyoka cfunc reads the first `nparams` runtime parameters of the system it was built
+    from; they are given as a column, repeated for `count` evaluation points if given.
+    """
+    column = np.asarray(pars, dtype=float)[:function.nparams]
+    return column if count is None else np.tile(column[:, None], (1, count))
 
 
 CT_PARAMETERS = ('tau', 'sigma', 'thrust', 'exhaust_velocity', 'w0', 'w1', 'eps0', 'eps1',
                  'eps_s0', 'eps_s1', 'k_final')
-"""Runtime parameters of the constant-thrust systems, in this order (canonical units):
+"""Runtime parameters of the constant-thrust systems before the perturbations' (canonical):
 tau the continuation parameter; sigma the power-limited costate scale; thrust T and exhaust
 velocity c; the blend weight w = w0 + w1 tau (H = (1 - w) H1 + w H2); the smoothing width
 eps = eps0 + eps1 tau; the regularisation eps_S = eps_s0 + eps_s1 eps^2; k_final = Kf."""
@@ -141,7 +235,21 @@ HOMOTOPIES = ('hamiltonian', 'petukhov_eq30')
 blended right-hand sides of Petukhov (2019) eq. 30 with the mass equations restored."""
 
 
-def _constant_thrust_system(throttle_form, regularised, homotopy='hamiltonian'):
+def constant_thrust_layout(regularised, perturbations=(), quadrature=False):
+    """
+    Layout of a constant-thrust system.
+
+    States x (6), m, lambda (6), l_m, then K when integrated in s (regularised), then the time
+    t [TU] when `quadrature`; the variational arguments are (lambda0, l_m0, tau).
+    """
+    states = STATES + ('m',) + COSTATES + ('l_m',) + (('K',) if regularised else ())
+    parameters = CT_PARAMETERS + forces.parameter_names(forces.by_names(perturbations))
+    if quadrature:
+        return Layout(states + ('t',), parameters)
+    return Layout(states, parameters, COSTATES + ('l_m', 'tau'))
+
+
+def _constant_thrust_system(throttle_form, regularised, homotopy, perturbations):
     """
     Build the blended extremal system of the constant-thrust problems.
 
@@ -153,22 +261,31 @@ def _constant_thrust_system(throttle_form, regularised, homotopy='hamiltonian'):
     x, lam = dynamics.state_variables()
     m, l_m, placeholder = hy.make_vars('m', 'l_m', 'throttle_placeholder')
     K = hy.make_vars('K') if regularised else hy.time
-    par = dict(zip(CT_PARAMETERS, (hy.par[i] for i in range(len(CT_PARAMETERS)))))
+    parameters = constant_thrust_layout(regularised, perturbations).parameters
+    par = _parameter_map(parameters)
     weight = par['w0'] + par['w1'] * par['tau']
     eps = par['eps0'] + par['eps1'] * par['tau']
     switching = dynamics.switching_function(x, m, lam, l_m, K, par['exhaust_velocity'])
     throttle = (hy.expression(1.0) if throttle_form == 'full'
                 else dynamics.smoothed_throttle(switching, eps, throttle_form))
+    drift = _perturbation(x, K, perturbations, par)
     if homotopy == 'hamiltonian':
         h_om = dynamics.power_limited_hamiltonian(x, lam, K, par['sigma'])
         h_ot = dynamics.constant_thrust_hamiltonian(x, m, lam, l_m, K, placeholder,
                                                     par['thrust'], par['exhaust_velocity'])
-        pairs = dynamics.canonical_equations((1.0 - weight) * h_om + weight * h_ot,
-                                             list(x) + [m], list(lam) + [l_m])
+        hamiltonian = _with_drift((1.0 - weight) * h_om + weight * h_ot, x, lam, K, drift)
+        pairs = dynamics.canonical_equations(hamiltonian, list(x) + [m], list(lam) + [l_m])
     else:
         rates = dynamics.petukhov_blend_rates(x, m, lam, l_m, K, weight, placeholder,
                                               par['thrust'], par['exhaust_velocity'],
                                               par['sigma'])
+        if drift is not None:
+            # The drift does not involve the mass: add its canonical rates to x and lambda.
+            drift_pairs = dynamics.canonical_equations(
+                dynamics.drift_hamiltonian(x, lam, K, drift), x, lam)
+            extra = [rhs for _, rhs in drift_pairs]
+            rates = ([r + e for r, e in zip(rates[:6], extra[:6])] + [rates[6]]
+                     + [r + e for r, e in zip(rates[7:13], extra[6:])] + [rates[13]])
         pairs = list(zip(list(x) + [m] + list(lam) + [l_m], rates))
     system = [(v, hy.subs(rhs, {'throttle_placeholder': throttle})) for v, rhs in pairs]
     dt = dynamics.time_rate(x, K)
@@ -181,49 +298,54 @@ def _constant_thrust_system(throttle_form, regularised, homotopy='hamiltonian'):
 
 
 def _events(regularised, K):
-    return [hy.t_event(K - hy.par[CT_PARAMETERS.index('k_final')],
-                       direction=hy.event_direction.positive)] if regularised else []
+    k_final = hy.par[CT_PARAMETERS.index('k_final')]
+    return [hy.t_event(K - k_final, direction=hy.event_direction.positive)] if regularised else []
 
 
 @functools.lru_cache(maxsize=None)
-def constant_thrust_variational(tolerance, throttle_form, regularised, homotopy='hamiltonian'):
+def constant_thrust_variational(tolerance, throttle_form, regularised, homotopy='hamiltonian',
+                                perturbations=()):
     """
     Integrate constant-thrust extremals with first-order variations wrt (lambda0, l_m0, tau).
 
-    Returns (integrator, rhs) where rhs is a compiled function of the state giving the
-    right-hand side (needed for the moving-end-point correction).
+    Function 'rhs': the right-hand side of the states as a compiled function of the states
+    (needed for the moving-end-point correction).
     """
     def build():
-        system, _, _, _, K, _ = _constant_thrust_system(throttle_form, regularised, homotopy)
+        layout = constant_thrust_layout(regularised, perturbations)
+        system, _, _, _, K, _ = _constant_thrust_system(throttle_form, regularised, homotopy,
+                                                        perturbations)
         variables = [v for v, _ in system]
-        costates = variables[7:14]
-        variational = hy.var_ode_sys(system, costates + [hy.par[0]], order=1)
-        n = len(system)
-        integrator = hy.taylor_adaptive(variational, [1.0] + [0.0] * (n - 1), tol=tolerance,
-                                        compact_mode=True, t_events=_events(regularised, K))
+        arguments = [variables[layout.index(name)] for name in layout.arguments[:-1]]
+        variational = hy.var_ode_sys(system, arguments + [layout.par('tau')], order=1)
+        integrator = hy.taylor_adaptive(variational, [1.0] + [0.0] * (len(system) - 1),
+                                        tol=tolerance, compact_mode=True,
+                                        t_events=_events(regularised, K))
         rhs = hy.cfunc([r for _, r in system], vars=variables)
-        return integrator, rhs
+        return Compiled(integrator, layout, {'rhs': rhs})
     return _timed(('constant_thrust_variational', tolerance, throttle_form, regularised,
-                   homotopy), build)
+                   homotopy, perturbations), build)
 
 
 @functools.lru_cache(maxsize=None)
-def constant_thrust_extremal(tolerance, throttle_form, regularised, homotopy='hamiltonian'):
+def constant_thrust_extremal(tolerance, throttle_form, regularised, homotopy='hamiltonian',
+                             perturbations=()):
     """
     Integrate constant-thrust extremals with the time quadrature t [TU] appended to the state.
 
-    Returns (integrator, outputs) where outputs is a compiled function of the state giving
-    (S, delta, u_r, u_t, u_n): switching function, throttle and thrust direction.
+    Function 'outputs': (S, delta, u_r, u_t, u_n) as a compiled function of the states
+    (without t): switching function, throttle and thrust direction.
     """
     def build():
+        layout = constant_thrust_layout(regularised, perturbations, quadrature=True)
         system, switching, throttle, direction, K, dt = _constant_thrust_system(
-            throttle_form, regularised, homotopy)
+            throttle_form, regularised, homotopy, perturbations)
         variables = [v for v, _ in system]
         t = hy.make_vars('t')
         integrator = hy.taylor_adaptive(system + [(t, dt)], [1.0] + [0.0] * len(system),
                                         tol=tolerance, compact_mode=True,
                                         t_events=_events(regularised, K))
         outputs = hy.cfunc([switching, throttle, *direction], vars=variables)
-        return integrator, outputs
+        return Compiled(integrator, layout, {'outputs': outputs})
     return _timed(('constant_thrust_extremal', tolerance, throttle_form, regularised,
-                   homotopy), build)
+                   homotopy, perturbations), build)

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from . import integrators
+from . import certificate, continuation, contract, forces, integrators
 from .integrators import check_outcome, reset
 
 STEPS_PER_REVOLUTION_LIMIT = 2000
@@ -28,7 +28,13 @@ def costate_scale(spec):
 
 
 class Geometry:
-    """Boundary data of a transfer in canonical units: x0, xf (with L_K = 0), K0, Kf."""
+    """
+    Boundary data of a transfer in canonical units: x0, xf (with L_K = 0), K0, Kf.
+
+    Also what every compiled system of the transfer needs to know about the force model:
+    `perturbations` (the cache key of `forces.names`) and `force_values` (name -> value of
+    the perturbations' runtime parameters).
+    """
 
     def __init__(self, spec):
         mee0 = spec.initial_orbit.mee(spec.units.length_m / 1e3)
@@ -39,6 +45,10 @@ class Geometry:
         self.xf = np.concatenate([meef[:5], [0.0]])
         self.free = [0, 1, 2] if spec.coplanar else list(range(6))
         self.max_steps = int(STEPS_PER_REVOLUTION_LIMIT * spec.revolutions) + 1000
+        active = forces.active(spec)
+        self.perturbations = forces.names(active)
+        self.force_values = dict(zip(forces.parameter_names(active),
+                                     forces.parameter_values(active, spec)))
 
 
 class PowerLimitedProblem:
@@ -48,8 +58,10 @@ class PowerLimitedProblem:
         self.spec = spec
         self.geometry = Geometry(spec)
         self.sigma = costate_scale(spec)
-        self.integrator = integrators.power_limited_variational(
-            spec.solver['integrator_tolerance'])
+        self.compiled = integrators.power_limited_variational(
+            spec.solver['integrator_tolerance'], self.geometry.perturbations)
+        self.pars = self.compiled.layout.par_values(
+            {'sigma': self.sigma, **self.geometry.force_values})
         self.interrupt = integrators.NO_INTERRUPT
 
     def full_costates(self, z):
@@ -60,22 +72,23 @@ class PowerLimitedProblem:
 
     def shoot(self, z):
         """Terminal elements y(z) = x(Kf)[free] and the Jacobian dy/dz."""
-        g = self.geometry
-        lam0 = self.full_costates(z)
-        ta = reset(self.integrator, integrators.variational_initial_state(g.x0, lam0), g.k0,
-                   [self.sigma])
+        g, layout = self.geometry, self.compiled.layout
+        state0 = layout.initial_state(initial_values(g, self.full_costates(z)))
+        ta = reset(self.compiled.integrator, state0, g.k0, self.pars)
         outcome = ta.propagate_until(g.kf, max_steps=g.max_steps, callback=self.interrupt)
         check_outcome(outcome, 'power-limited propagation')
         self.last_steps = outcome[3]
-        sensitivities = ta.state[12:12 + 36].reshape(6, 6)
+        sensitivities = layout.sensitivities(ta.state)[:6]
         return ta.state[:6][g.free].copy(), sensitivities[np.ix_(g.free, g.free)].copy()
 
     def terminal(self, z):
         """Return the terminal elements y(z) alone (no variational equations: cheaper)."""
         g = self.geometry
-        ta = integrators.power_limited_extremal(self.spec.solver['integrator_tolerance'])
-        reset(ta, np.concatenate([g.x0, self.full_costates(z), [0.0, 0.0]]), g.k0,
-              [self.sigma])
+        compiled = integrators.power_limited_extremal(self.spec.solver['integrator_tolerance'],
+                                                      g.perturbations)
+        state0 = compiled.layout.initial_state(
+            initial_values(g, self.full_costates(z), t=0.0, J1=0.0))
+        ta = reset(compiled.integrator, state0, g.k0, self.pars)
         outcome = ta.propagate_until(g.kf, max_steps=g.max_steps, callback=self.interrupt)
         check_outcome(outcome, 'power-limited propagation')
         return ta.state[:6][g.free].copy()
@@ -93,6 +106,14 @@ class PowerLimitedProblem:
     def fixed_target(self):
         """Build the system f(z) = y(z) - y_f, independent of tau (a Newton polish)."""
         return _TargetHomotopy(self, None)
+
+
+def initial_values(geometry, costates, **more):
+    """Name -> value of the departure state: x0, the costates, and `more` (quadratures...)."""
+    names = integrators.STATES + integrators.COSTATES[:6]
+    values = dict(zip(names, np.concatenate([geometry.x0, costates[:6]])))
+    values.update(more)
+    return values
 
 
 class _TargetHomotopy:
@@ -120,7 +141,7 @@ class _TargetHomotopy:
         return y - (self.y_start + tau * self.delta)
 
 
-class PowerLimitedTrajectory:
+class PowerLimitedTrajectory(contract.Extremal):
     """The extremal of given initial costates, sampled on request (canonical units)."""
 
     def __init__(self, spec, costates, sigma):
@@ -129,13 +150,18 @@ class PowerLimitedTrajectory:
         self.costates = np.asarray(costates, dtype=float)
         self.sigma = sigma
         self.power_w = spec.spacecraft.jet_power_w
+        self.compiled = integrators.power_limited_extremal(spec.solver['integrator_tolerance'],
+                                                           self.geometry.perturbations)
+        self.pars = self.compiled.layout.par_values(
+            {'sigma': sigma, **self.geometry.force_values})
         self._peak = None
 
     def states(self, k):
         """Integrate the extremal to the longitudes k: rows x, lambda, t [TU], J1 [DU^2/TU^3]."""
         g = self.geometry
-        ta = integrators.power_limited_extremal(self.spec.solver['integrator_tolerance'])
-        reset(ta, np.concatenate([g.x0, self.costates, [0.0, 0.0]]), g.k0, [self.sigma])
+        state0 = self.compiled.layout.initial_state(
+            initial_values(g, self.costates, t=0.0, J1=0.0))
+        ta = reset(self.compiled.integrator, state0, g.k0, self.pars)
         k = np.asarray(k, dtype=float)
         if k[0] != g.k0:  # propagate_grid starts at the integrator's current longitude
             check_outcome(ta.propagate_until(k[0], max_steps=g.max_steps),
@@ -145,8 +171,9 @@ class PowerLimitedTrajectory:
         return outcome[-1]
 
     def _accelerations(self, k, states):
-        control = integrators.power_limited_control()
-        return control(states[:, :12].T.copy(), pars=np.full((1, len(k)), self.sigma),
+        control = self.compiled.functions['control']
+        return control(states[:, :12].T.copy(),
+                       pars=integrators.function_pars(control, self.pars, len(k)),
                        time=np.asarray(k, dtype=float)).T
 
     def peak_acceleration(self):
@@ -160,19 +187,20 @@ class PowerLimitedTrajectory:
 
     def sample(self, k):
         """
-        Canonical histories at longitudes k: dict of states, t, accel, mass, throttle.
+        Canonical histories at longitudes k: dict of states, t, accel, mass, throttle, energy.
 
         The throttle of a power-limited transfer is its acceleration over the largest one along
         the transfer (`peak_acceleration`), whatever the samples asked for.
         """
         states = self.states(k)
+        layout = self.compiled.layout
         accel = self._accelerations(k, states)
         magnitude = np.linalg.norm(accel, axis=1)
         peak = self.peak_acceleration()
         return {
             'k': np.asarray(k, dtype=float), 'mee_lk': states[:, :6], 'costates': states[:, 6:12],
-            't': states[:, 12], 'energy': states[:, 13], 'accel': accel,
-            'mass': self.mass(states[:, 13]),
+            't': states[:, layout.index('t')], 'energy': states[:, layout.index('J1')],
+            'accel': accel, 'mass': self.mass(states[:, layout.index('J1')]),
             'throttle': (np.minimum(magnitude / peak, 1.0) if peak > 0.0
                          else np.zeros_like(magnitude)),
         }
@@ -184,3 +212,87 @@ class PowerLimitedTrajectory:
         units = self.spec.units
         j1_si = energy * units.energy_cost_m2_s3
         return 1.0 / (1.0 + units.mass_kg * j1_si / self.power_w)
+
+    def thrust_arcs(self):
+        """None: the power-limited thrust is continuous (no arcs)."""
+        return None
+
+    def sample_in_s(self, count):
+        """None: power-limited extremals are integrated in K."""
+        return None
+
+    def control_history(self, samples_per_revolution):
+        """Return the acceleration history [m/s^2, RTN] uniform in K, flown to the end."""
+        g = self.geometry
+        revolutions = (g.kf - g.k0) / (2.0 * math.pi)
+        count = max(certificate.SPLINE_DEGREE + 1,
+                    int(math.ceil(samples_per_revolution * revolutions)) + 1)
+        history = self.profile_at(np.linspace(g.k0, g.kf, count))
+        return certificate.control_from_acceleration(history.time_s, history.accel_rtn_m_s2)
+
+
+class PowerLimited(contract.Problem):
+    """
+    The power-limited problem: continuation from zero costates (the Kepler orbit).
+
+    Warm costates are first corrected by Newton alone on the final problem; only when that
+    fails does the continuation start from them. With an integrator tolerance finer than the
+    continuation's, the stage runs at the coarse one and a Newton polish ends it.
+    """
+
+    name = 'power_limited'
+    requires_thruster = False
+
+    def unknown_names(self):
+        """Costates of the free elements (l_p, l_ex, l_ey for coplanar transfers)."""
+        return tuple(integrators.COSTATES[i] for i in Geometry(self.spec).free)
+
+    def costate_names(self):
+        """Return the six costates of (p, ex, ey, ix, iy, L_K)."""
+        return integrators.COSTATES
+
+    def condition_names(self):
+        """Terminal elements of the free rows: the target elements and L_K(Kf) = 0."""
+        return tuple(integrators.STATES[i] for i in Geometry(self.spec).free)
+
+    def trajectory(self, costates):
+        """Return the PowerLimitedTrajectory of these six costates."""
+        return PowerLimitedTrajectory(self.spec, costates, costate_scale(self.spec))
+
+    def solve(self, run, warm):
+        """Solve the power-limited problem (the first stage of every problem)."""
+        result, costates = self.solve_stage(run, warm, final=True)
+        return run.solution(result.converged, result.status, run.message(result, self.name),
+                            result.max_residual, result.tau, costates,
+                            self.trajectory(costates))
+
+    def solve_stage(self, run, warm, final):
+        """
+        Run the power-limited stage from zero (or warm) costates; polish it when final.
+
+        :return: (ContinuationResult, the six initial costates reached).
+        """
+        problem = run.problem(PowerLimitedProblem)
+        free = problem.geometry.free
+        z0 = np.zeros(len(free)) if warm is None else np.asarray(warm, dtype=float)[free]
+        if warm is not None:
+            newton_problem = run.problem(PowerLimitedProblem, coarse=not final)
+            result = run.continue_stage('warm_start', newton_problem,
+                                        newton_problem.fixed_target(), z0,
+                                        None if final else run.stage_end_tolerance())
+            if result.converged or result.status in ('cancelled', 'time_budget'):
+                return result, newton_problem.full_costates(result.z)
+        try:
+            system = problem.homotopy(z0)
+        except integrators.IntegrationError as error:
+            status = run.interrupt.reason or 'start_failed'
+            return continuation.ContinuationResult(
+                z0, 0.0, False, status, f'{status} before the first step ({error})', math.inf,
+                np.full((len(z0), len(z0)), np.nan), 0, 0, 0), problem.full_costates(z0)
+        result = run.continue_stage('power_limited', problem, system, z0,
+                                    run.stage_end_tolerance(), set_up=1)
+        if result.converged and run.polish and final:
+            problem = run.problem(PowerLimitedProblem, coarse=False)
+            result = run.continue_stage('polish', problem, problem.fixed_target(), result.z,
+                                        None)
+        return result, problem.full_costates(result.z)

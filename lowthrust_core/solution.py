@@ -4,8 +4,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import profile as profile_module
-
 SUMMARY_STEP_DEG = 1.0
 """Sampling step [deg of K] used to evaluate the summary's maxima and integrals."""
 
@@ -15,14 +13,14 @@ class Solution:
     """
     Outcome of `solver.solve` for one TransferSpec.
 
-    :ivar spec: the TransferSpec solved.
+    :ivar spec: the `spec.TransferSpec` solved.
     :ivar converged: True when the boundary conditions hold to the residual tolerance at tau = 1.
     :ivar status: 'converged', 'stalled', 'time_budget', 'cancelled', 'start_failed', ...
     :ivar message: why the solve stopped, in words.
     :ivar max_residual: largest terminal-condition error [canonical units] at `tau`.
     :ivar tau: continuation parameter reached (1 when converged).
     :ivar costates: initial costates (canonical, solver scaling), length 6 (7 with l_m).
-    :ivar trajectory: the extremal sampler of these costates (problem specific).
+    :ivar trajectory: the `contract.Extremal` of these costates (of the problem's class).
     :ivar stats: counters and timings (steps, evaluations, integrator steps, wall time [s]).
     :ivar certificate: for converged constant-thrust solutions, `certificate.Certificate.as_dict`
         of the bang-bang control flown in Cartesian coordinates in time (else None).
@@ -52,9 +50,7 @@ class Solution:
 
     def profile_at(self, k):
         """Sample the transfer history in SI at the auxiliary longitudes k [rad]."""
-        s = self.trajectory.sample(k)
-        return profile_module.build(self.spec.units, s['k'], self.trajectory.geometry.k0,
-                                    s['mee_lk'], s['t'], s['accel'], s['mass'], s['throttle'])
+        return self.trajectory.profile_at(k)
 
     def profile_at_times(self, time_s):
         """
@@ -101,7 +97,7 @@ class Solution:
         }
         if self.certificate is not None:
             summary['certificate'] = self.certificate
-        if hasattr(self.trajectory, 'thrust_arcs'):
+        if self.trajectory.thrust_arcs() is not None:
             arcs = self.thrust_arcs()
             summary['thrust_arcs'] = arcs
             summary['thrust_arc_count'] = len(arcs)

@@ -6,7 +6,8 @@ Schema (SI, km and degrees; every unit is in the key's name):
     name: seed-om-20rev
     problem: power_limited        # power_limited | fuel_optimal | min_time
     revolutions: 20               # angular range dK / 2 pi (the final true longitude is fixed)
-    central_body: {mu_km3_s2: 398600.44, radius_km: 6371.0}
+    central_body: {mu_km3_s2: 398600.44, radius_km: 6371.0,   # j2 optional (default 0)
+                   j2: 1.08262668e-3, j2_radius_km: 6378.137}
     initial_orbit: {perigee_altitude_km: 10000, apogee_altitude_km: 60000,
                     inclination_deg: 30, raan_deg: 0, arg_perigee_deg: 0,
                     true_longitude_deg: 150}
@@ -26,10 +27,14 @@ import re
 import numpy as np
 import yaml
 
-from . import elements
+from . import elements, problems
 from .units import CanonicalUnits, G0_M_S2
 
-PROBLEMS = ('power_limited', 'fuel_optimal', 'min_time')
+PROBLEMS = tuple(problems.REGISTRY)
+J2_LIMIT = 0.1
+"""Largest accepted J2 (the giant planets have about 0.015; the Earth 1.08e-3)."""
+J2_RADIUS_KM = 6378.137
+"""Default reference radius of J2 [km]: the Earth's equatorial radius (WGS 84, EGM96)."""
 GEO_RADIUS_KM = 6371.0 + 35793.0
 """The solver's length unit [km] (Petukhov 2019), whatever the request."""
 
@@ -131,6 +136,8 @@ class TransferSpec:
     target_orbit: Orbit
     spacecraft: Spacecraft
     solver: dict = field(default_factory=lambda: dict(SOLVER_DEFAULTS))
+    j2: float = 0.0
+    j2_radius_km: float = J2_RADIUS_KM
 
     @property
     def units(self):
@@ -159,7 +166,8 @@ class TransferSpec:
             return d
         craft = {k: v for k, v in vars(self.spacecraft).items() if v is not None}
         return {'name': self.name, 'problem': self.problem, 'revolutions': self.revolutions,
-                'central_body': {'mu_km3_s2': self.mu_km3_s2, 'radius_km': self.body_radius_km},
+                'central_body': {'mu_km3_s2': self.mu_km3_s2, 'radius_km': self.body_radius_km,
+                                 'j2': self.j2, 'j2_radius_km': self.j2_radius_km},
                 'initial_orbit': orbit(self.initial_orbit, True),
                 'target_orbit': orbit(self.target_orbit, False),
                 'spacecraft': craft, 'solver': dict(self.solver)}
@@ -244,7 +252,7 @@ def _spacecraft(data, problem):
     values = {}
     for key in ('thrust_n', 'isp_s', 'power_w'):
         if data.get(key) is None:
-            if problem != 'power_limited' and key != 'power_w':
+            if problems.get(problem).requires_thruster and key != 'power_w':
                 raise SpecError(f'spacecraft.{key}', f'is required for problem {problem}')
             values[key] = None
         else:
@@ -291,17 +299,21 @@ def parse(data):
         raise SpecError('problem', f'must be one of {", ".join(PROBLEMS)}, got {problem!r}')
     revolutions = _number(_require(data, 'revolutions', ''), 'revolutions', 0.0, 1e5,
                           low_open=True)
-    body = _section(data.get('central_body') or {}, 'central_body', ('mu_km3_s2', 'radius_km'))
+    body = _section(data.get('central_body') or {}, 'central_body',
+                    ('mu_km3_s2', 'radius_km', 'j2', 'j2_radius_km'))
     mu = _number(body.get('mu_km3_s2', 398600.44), 'central_body.mu_km3_s2', 0.0,
                  low_open=True)
     radius = _number(body.get('radius_km', 6371.0), 'central_body.radius_km', 0.0,
                      low_open=True)
+    j2 = _number(body.get('j2', 0.0), 'central_body.j2', 0.0, J2_LIMIT)
+    j2_radius = _number(body.get('j2_radius_km', J2_RADIUS_KM), 'central_body.j2_radius_km',
+                        0.0, 1e6, low_open=True)
     initial = _orbit(_require(data, 'initial_orbit', ''), 'initial_orbit', radius, True)
     target = _orbit(_require(data, 'target_orbit', ''), 'target_orbit', radius, False)
     spacecraft = _spacecraft(_require(data, 'spacecraft', ''), problem)
     solver = _solver_settings(data.get('solver'), 'solver')
     return TransferSpec(name, problem, revolutions, mu, radius, initial, target, spacecraft,
-                        solver)
+                        solver, j2, j2_radius)
 
 
 def set_path(data, dotted_key, value):

@@ -231,8 +231,9 @@ def profile_columns(solution, step_deg=PROFILE_STEP_DEG):
         'x_m': position[:, 0], 'y_m': position[:, 1], 'z_m': position[:, 2],
         'vx_m_s': velocity[:, 0], 'vy_m_s': velocity[:, 1], 'vz_m_s': velocity[:, 2],
     }
-    if hasattr(solution.trajectory, 'thrust_arcs'):  # a constant-thrust extremal
-        columns[SWITCHING_COLUMN] = solution.trajectory.sample(k)['switching']
+    samples = solution.trajectory.sample(k)
+    if 'switching' in samples:  # an extremal with a switching function (constant thrust)
+        columns[SWITCHING_COLUMN] = samples['switching']
     return columns
 
 
@@ -243,11 +244,8 @@ def switching_columns(solution, samples_per_revolution=SWITCHING_SAMPLES_PER_REV
     :return: dict column name -> (n,) array in the order of SWITCHING_UNITS, or None when the
         solution has no regularised variable (power-limited, minimum-time).
     """
-    sampler = getattr(solution.trajectory, 'sample_in_s', None)
-    if sampler is None:
-        return None
     count = max(2, int(math.ceil(samples_per_revolution * solution.spec.revolutions)) + 1)
-    samples = sampler(count)
+    samples = solution.trajectory.sample_in_s(count)
     if samples is None:
         return None
     k0 = solution.trajectory.geometry.k0

@@ -12,9 +12,7 @@ tolerance and of eps_S, clean failures.
 import math
 
 import lowthrust_core as lc
-from lowthrust_core import integrators, spec as spec_module
-from lowthrust_core.constant_thrust import ConstantThrustProblem, stages
-from lowthrust_core.power_limited import costate_scale
+from lowthrust_core import integrators, problems, spec as spec_module
 import numpy as np
 from numpy.testing import assert_allclose
 import pytest
@@ -75,8 +73,16 @@ def seed_solution(seed_spec):
     return lc.solve(seed_spec)
 
 
+def first_stage(spec):
+    """Return the shooting function of the spec's constant-thrust problem, at its first stage."""
+    kind = problems.get(spec.problem)(spec)
+    problem = kind.shooting(spec)
+    problem.set_stage(*kind.stages()[0][1])
+    return problem
+
+
 def sample_point(spec):
-    problem = ConstantThrustProblem(spec, costate_scale(spec))
+    problem = first_stage(spec)
     state = np.concatenate([problem.geometry.x0 + [0.01, 0.02, -0.01, 0.03, 0.02, 0.001],
                             [0.93], [0.14, 0.13, 0.01, -0.17, -0.02, -0.03], [-0.12]])
     return problem, state
@@ -86,10 +92,9 @@ def sample_point(spec):
                                        ('rational', 0.4), ('logistic', 0.4), ('tanh', 0.4)])
 def test_fuel_optimal_canonical_equations_match_complex_step(seed_spec, form, tau):
     problem, state = sample_point(seed_spec)
-    problem.set_stage(*stages(seed_spec)[0][1])
     k = problem.geometry.k0 + 1.3
     pars = np.array(problem.parameters(tau))
-    _, rhs = integrators.constant_thrust_variational(1e-14, form, True)
+    rhs = integrators.constant_thrust_variational(1e-14, form, True).functions['rhs']
     values = rhs(np.append(state, k), pars=pars[:rhs.nparams])
     in_k = values[:14] / values[14]
     p = problem.pars
@@ -106,10 +111,9 @@ def test_fuel_optimal_canonical_equations_match_complex_step(seed_spec, form, ta
 def test_min_time_canonical_equations_match_complex_step(seed_spec):
     spec = spec_module.parse({**seed_spec.as_dict(), 'problem': 'min_time'})
     problem, state = sample_point(spec)
-    problem.set_stage(*stages(spec)[0][1])
     k = problem.geometry.k0 + 2.1
     tau = 0.7
-    _, rhs = integrators.constant_thrust_variational(1e-14, 'full', False)
+    rhs = integrators.constant_thrust_variational(1e-14, 'full', False).functions['rhs']
     pars = np.array(problem.parameters(tau))[:rhs.nparams]
     values = rhs(state, pars=pars, time=k)
     p = problem.pars
@@ -124,8 +128,7 @@ def test_shooting_jacobian_matches_central_differences(seed_spec, problem_name, 
     """Variational Jacobian (with the moving end point in s) vs differences, 1.5 revolutions."""
     spec = spec_module.parse({**seed_spec.as_dict(), 'problem': problem_name,
                               'revolutions': 1.5})
-    problem = ConstantThrustProblem(spec, costate_scale(spec))
-    problem.set_stage(*stages(spec)[0][1])
+    problem = first_stage(spec)
     z = np.array([0.14, 0.13, 0.002, -0.17, -0.003, -0.03, -0.13])[problem.free]
     y, jac, y_tau = problem.shoot(z, tau)
     differences = np.empty_like(jac)
@@ -289,9 +292,8 @@ def eq30_rates_numpy(state, k, eps, thrust, c, sigma, weight):
 
 def k_rates(spec, homotopy, state, k, tau):
     """Right-hand side in K of a fuel-optimal homotopy system at one point and tau."""
-    problem = ConstantThrustProblem(spec, costate_scale(spec))
-    problem.set_stage(*stages(spec)[0][1])
-    _, rhs = integrators.constant_thrust_variational(1e-14, 'atan', True, homotopy)
+    problem = first_stage(spec)
+    rhs = integrators.constant_thrust_variational(1e-14, 'atan', True, homotopy).functions['rhs']
     values = rhs(np.append(state, k), pars=np.array(problem.parameters(tau))[:rhs.nparams])
     return values[:14] / values[14], problem
 

@@ -1,0 +1,111 @@
+"""
+Perturbing forces: the force-model seam of the dynamics and of the certificate.
+
+A perturbation is an acceleration that does not depend on time (the condition under which
+the auxiliary longitude K keeps the flight time optimal by itself: Petukhov 2019, conclusion).
+Each one gives two independent formulas of the same acceleration:
+
+1. `rtn(x, K, parameters)`: heyoka expressions (a_r, a_t, a_n) [DU/TU^2] in the radial /
+   transverse / normal frame as functions of the modified equinoctial state
+   x = (p, ex, ey, ix, iy, L_K) at K (L = K + L_K). `dynamics` adds them to the state
+   equations and to every Hamiltonian, so that the costate equations still come from
+   symbolic differentiation.
+2. `inertial(r, values)`: numpy, the acceleration [DU/TU^2] in the inertial frame of the
+   elements at the position r [DU], for the certificate's Cartesian re-propagation. It must
+   not reuse the RTN expression it checks.
+
+`parameters` names the runtime parameters (`hy.par`) the RTN expressions read, `values(spec)`
+gives them in canonical units, in the same order. A compiled system therefore depends on
+which perturbations are present (their names), not on their coefficients: a new J2 value does
+not recompile. `active(spec)` lists the perturbations of a spec; an empty list is the
+Keplerian field, compiled exactly as before the seam existed.
+"""
+
+import math
+
+import heyoka as hy
+import numpy as np
+
+
+class J2:
+    """
+    The zonal J2 term of the central body, in the inertial equatorial frame.
+
+    Potential U = -mu/r J2 (R/r)^2 (3 sin^2(phi) - 1)/2, sin(phi) = z/r (Vallado,
+    Fundamentals of Astrodynamics and Applications, the zonal harmonics). Its acceleration
+    -grad U, written as a vector:
+
+        a = -3/2 mu J2 R^2 / r^4 [(1 - 5 (z/r)^2) r/r + 2 (z/r) e_z]
+
+    In RTN, with e_z = (e_z.r^) r^ + (e_z.t^) t^ + (e_z.n^) n^ and, from the equinoctial frame
+    (`elements.equinoctial_frame`), e_z.r^ = 2 xi/s2, e_z.t^ = 2 (ix cos L + iy sin L)/s2,
+    e_z.n^ = (1 - ix^2 - iy^2)/s2 (xi = ix sin L - iy cos L, s2 = 1 + ix^2 + iy^2), r = p/q:
+
+        a_r = -3/2 mu J2 R^2/r^4 (1 - 12 xi^2/s2^2)
+        a_t = -12 mu J2 R^2/r^4 xi (ix cos L + iy sin L)/s2^2
+        a_n = -6 mu J2 R^2/r^4 xi (1 - ix^2 - iy^2)/s2^2
+
+    the components Betts (Practical Methods for Optimal Control, 2nd ed., low-thrust orbit
+    transfer example) gives in equinoctial elements; docs/method.md derives them.
+    The one runtime parameter is j2_r2 = J2 (R/DU)^2 (mu = 1).
+    """
+
+    name = 'j2'
+    parameters = ('j2_r2',)
+
+    @staticmethod
+    def values(spec):
+        """Runtime parameter values [canonical]: (J2 (R_J2/DU)^2,)."""
+        radius = spec.j2_radius_km * 1e3 / spec.units.length_m
+        return (spec.j2 * radius ** 2,)
+
+    @staticmethod
+    def rtn(x, K, parameters):
+        """RTN acceleration (a_r, a_t, a_n) [DU/TU^2] as heyoka expressions of x at K."""
+        (j2_r2,) = parameters
+        p, ex, ey, ix, iy, LK = x
+        L = K + LK
+        cos_l, sin_l = hy.cos(L), hy.sin(L)
+        q = 1.0 + ex * cos_l + ey * sin_l
+        xi = ix * sin_l - iy * cos_l
+        s2 = 1.0 + ix ** 2 + iy ** 2
+        scale = j2_r2 * q ** 4 / (p ** 4 * s2 ** 2)
+        return (-1.5 * scale * (s2 ** 2 - 12.0 * xi ** 2),
+                -12.0 * scale * xi * (ix * cos_l + iy * sin_l),
+                -6.0 * scale * xi * (1.0 - ix ** 2 - iy ** 2))
+
+    @staticmethod
+    def inertial(r, values):
+        """Inertial acceleration [DU/TU^2] at r [DU]: minus the gradient of the J2 potential."""
+        (j2_r2,) = values
+        x, y, z = r
+        r2 = x * x + y * y + z * z
+        factor = -1.5 * j2_r2 / (r2 * r2 * math.sqrt(r2))
+        ratio = 5.0 * z * z / r2
+        return factor * np.array([x * (1.0 - ratio), y * (1.0 - ratio), z * (3.0 - ratio)])
+
+
+def active(spec):
+    """Return the perturbations of a spec as a tuple of classes (empty: Keplerian)."""
+    return (J2,) if spec.j2 != 0.0 else ()
+
+
+def names(perturbations):
+    """Key of a perturbation list for the compiled-system caches: tuple of names."""
+    return tuple(force.name for force in perturbations)
+
+
+def parameter_names(perturbations):
+    """Runtime parameter names of a perturbation list, in order."""
+    return tuple(name for force in perturbations for name in force.parameters)
+
+
+def parameter_values(perturbations, spec):
+    """Runtime parameter values of a perturbation list for a spec, in order."""
+    return tuple(value for force in perturbations for value in force.values(spec))
+
+
+def by_names(key):
+    """Perturbation classes from a cache key of `names`."""
+    known = {force.name: force for force in (J2,)}
+    return tuple(known[name] for name in key)
