@@ -26,7 +26,7 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <!-- heyoka.py (the Taylor integrator) has no rosdep key and no Ubuntu package:
-       install it with pip (README, "Real Jazzy install"). -->
+       install it with pip (README.md, "On a ROS 2 Jazzy installation"). -->
 
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>

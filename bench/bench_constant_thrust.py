@@ -7,7 +7,7 @@ separately), and prints: converged, max residual, wall time, compile time, propa
 (variational + residual-only), integrator steps of the last propagation, continuation steps,
 final mass, time of flight, thrust arcs, the fraction of 1-deg samples with a throttle
 strictly between 0.01 and 0.99, and the bang-bang certificate (terminal element error, final
-mass difference to the solver). Targets (issue 3): C <= 30 s, F <= 30 s, D <= 300 s.
+mass difference to the solver). Targets: C <= 30 s, F <= 30 s, D <= 300 s.
 """
 
 import argparse

@@ -5,7 +5,7 @@ Run from the repository root: `python bench/bench_power_limited.py` (or `make be
 Compilation of the heyoka integrators is timed first and separately (it happens once per
 process and tolerance); then each case is solved with warm integrators and the table gives
 the solve wall time, the summary / profile sampling time, propagations, integrator steps per
-propagation, continuation steps and the time per propagation. Targets (issue 2): 20
+propagation, continuation steps and the time per propagation. Targets: 20
 revolutions <= 5 s, 400 revolutions <= 60 s of solve wall time on this machine.
 """
 

@@ -227,7 +227,7 @@ def om_canonical_rhs(k, y, sigma):
     Canonical equations of the power-limited problem in K, by hand, complex-safe numpy.
 
     y holds copies of (p, ex, ey, ix, iy, L_K, lambda) (12 each, concatenated). With
-    H = sigma k A.A, k = p^(5/2) / (2 q^4), A = M^T lambda (method.md sections 1-3):
+    H = sigma k A.A, k = p^(5/2) / (2 q^4), A = M^T lambda (docs/method.md, sections 1-3):
     dx/dK = dH/dlambda = 2 sigma k M A, dlambda/dK = -dH/dx = -sigma (dk/dx A.A + 2 k g_x)
     with g_x = lambda^T (dM/dx) A, written out below for each element.
     """

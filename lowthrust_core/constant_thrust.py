@@ -2,9 +2,9 @@
 Constant-thrust problems: fuel-optimal ("OT") and minimum-time, by continuation from OM.
 
 Unknowns z = (lambda0, l_m0) (canonical; reduced to (l_p, l_ex, l_ey, l_m) for coplanar
-transfers); terminal conditions: the target elements, L_K(Kf) = 0 and l_m(Kf) = 0 (method.md
-section 4). Both problems start from the power-limited solution with sigma = T c, extended
-with l_m0 = 0, and follow one homotopy in tau of the Hamiltonian
+transfers); terminal conditions: the target elements, L_K(Kf) = 0 and l_m(Kf) = 0
+(docs/method.md, section 4). Both problems start from the power-limited solution with
+sigma = T c, extended with l_m0 = 0, and follow one homotopy in tau of the Hamiltonian
 
     H(tau) = (1 - w) H1 + w H2(delta),      H1 = sigma k A.A,  H2 = delta T k1 S,
 
@@ -12,16 +12,17 @@ whose canonical equations (symbolic derivatives, delta held fixed, then delta = 
 are exactly the power-limited extremals at w = 0 (the mass and l_m are then constant, so the
 OM solution with l_m0 = 0 solves the start exactly) and the constant-thrust extremals at
 w = 1. This replaces the printed eq. 30 of Petukhov (2019), which freezes the mass
-(method.md pitfall 1), by a homotopy that is canonical at every tau.
+(docs/method.md, pitfall 1), by a homotopy that is canonical at every tau.
 
 Stage 1 (both problems): w = tau and, for fuel-optimal, eps = 1 - tau + eps1 tau (eq. 26).
 Stage 2 (fuel-optimal, when solver.final_smoothing < solver.smoothing): w = 1 and
 eps = eps1 + (eps2 - eps1) tau, with eps_S scaled like eps^2, so that the switches become
-sharp enough to be flown on/off (method.md pitfall 5).
+sharp enough to be flown on/off (docs/method.md, pitfall 5).
 
 Fuel-optimal extremals are integrated in the regularised variable s, dK/ds =
 sqrt(S^2 + eps_S), up to the event K(s) = Kf; the Jacobian of the terminal values is corrected
-for the moving end point: dy/dz = Phi_y - F_y (dK/dz) / (dK/ds) (method.md pitfall 4).
+for the moving end point: dy/dz = Phi_y - F_y (dK/dz) / (dK/ds)
+(docs/method.md, pitfall 4).
 Minimum-time extremals have no switches and are integrated in K.
 """
 
@@ -268,7 +269,7 @@ class ConstantThrustTrajectory:
         return self._evaluate_outputs(states, states[:, 14])[0]
 
     # Sampling in the regularised variable s, for the switching-function figures and
-    # switching.csv of `storage` and `plots` (issue 5); kept apart from the solver's code.
+    # switching.csv of `storage` and `plots` (docs/files.md); kept apart from the solver's code.
     def sample_in_s(self, count):
         """
         Sample S, the throttle and K uniformly in the regularised variable s (fuel-optimal).

@@ -2,10 +2,10 @@
 Predictor-corrector continuation of a square nonlinear system f(z, tau) = 0 from tau = 0 to 1.
 
 The system is any callable `system(z, tau) -> (f, df/dz, df/dtau)` with f(z0, 0) = 0 at the
-start z0 (method.md section 5). Each step predicts with the tangent
+start z0 (docs/method.md, section 5). Each step predicts with the tangent
 dz/dtau = -(df/dz)^-1 df/dtau (least squares, so a rank-deficient start such as zero
-costates with the initial node at 0 is crossed: method.md pitfall 2) and corrects with
-Newton's method at the new tau. A step whose Newton iterations stop contracting is
+costates with the initial node at 0 is crossed: docs/method.md, pitfall 2) and corrects
+with Newton's method at the new tau. A step whose Newton iterations stop contracting is
 retried at half the size; steps grow after easy corrections.
 
 Non-convergence is a result, not an exception: `ContinuationResult.converged` is False and

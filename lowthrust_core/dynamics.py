@@ -3,7 +3,7 @@ Equations of motion in the auxiliary longitude K, as heyoka expressions.
 
 Canonical units (mu = 1). State x = (p, ex, ey, ix, iy, L_K), independent variable K,
 true longitude L = K + L_K. With the thrust acceleration a = (a_r, a_t, a_n) in the
-radial / transverse / normal frame (method.md section 1, derived from the Gauss
+radial / transverse / normal frame (docs/method.md, section 1, derived from the Gauss
 equations of Walker, Ireland and Owens 1985):
 
     dx/dK = p^2 / q^3 * M(x, L) a,      dt/dK = p^(3/2) / q^2,
@@ -89,7 +89,8 @@ def power_limited_hamiltonian(x, lam, K, sigma):
     It is the maximum over a of lambda.dx/dK - (1/sigma) (1/2) a^2 dt/dK, reached at
     a = sigma sqrt(p) / q A (`power_limited_acceleration`). sigma > 0 only scales the
     costates (the solution is the same for every sigma): the solver takes sigma = T c so
-    that the costates have the scale of the constant-thrust problem (method.md, pitfall 3).
+    that the costates have the scale of the constant-thrust problem
+    (docs/method.md, pitfall 3).
     """
     (a_r, a_t, a_n), q = primer_vector(x, lam, K)
     return sigma * x[0] ** 2.5 / (2.0 * q ** 4) * (a_r ** 2 + a_t ** 2 + a_n ** 2)
@@ -139,7 +140,7 @@ def switching_function(x, m, lam, l_m, K, exhaust_velocity):
 
 def constant_thrust_hamiltonian(x, m, lam, l_m, K, throttle, thrust, exhaust_velocity):
     """
-    H2 = delta T k1 S with k1 = p^(3/2)/q^2 (method.md section 4).
+    H2 = delta T k1 S with k1 = p^(3/2)/q^2 (docs/method.md, section 4).
 
     It is the maximum over the thrust direction of lambda.dx/dK + l_m dm/dK - delta T/c dt/dK
     (propellant cost), reached with the thrust along A. `throttle` is held fixed when H2 is
@@ -170,7 +171,7 @@ def petukhov_blend_rates(x, m, lam, l_m, K, weight, throttle, thrust, exhaust_ve
 
     At w = 0 these are the power-limited extremals of H = k A.A/2 (costates twice those of
     `power_limited_hamiltonian` with the same sigma), at w = 1 the constant-thrust ones. The
-    printed eq. 30 lacks the mass and l_m equations (method.md, pitfall 1): they are the
+    printed eq. 30 lacks the mass and l_m equations (docs/method.md, pitfall 1): they are the
     constant-thrust ones weighted by w |A| / D. Derivatives are symbolic, delta held fixed.
     """
     accel, q = primer_vector(x, lam, K)

@@ -1,9 +1,9 @@
 """
 Compiled heyoka integrators of the extremal systems, built once per process and reused.
 
-Compiling an integrator costs about a second (method.md, pitfall 7), so each system is
-compiled once per (system, tolerance) and every request changes only the initial state, the
-initial longitude and the runtime parameters (`hy.par`). The power-limited systems have one
+Compiling an integrator costs about a second (docs/method.md, pitfall 7), so each system
+is compiled once per (system, tolerance) and every request changes only the initial state,
+the initial longitude and the runtime parameters (`hy.par`). The power-limited systems have one
 parameter, par[0] = sigma, the costate scale of `dynamics.power_limited_hamiltonian`.
 
 State layouts (canonical units, independent variable K [rad]):

@@ -1,7 +1,7 @@
 """
 The power-limited (energy-optimal, "OM") problem: shooting function and extremals.
 
-Minimise J1 = 1/2 integral a^2 dt over the fixed angular range K0 -> Kf (method.md
+Minimise J1 = 1/2 integral a^2 dt over the fixed angular range K0 -> Kf (docs/method.md,
 section 3). The unknowns are the initial costates lambda0 (canonical, scaled by 1/sigma,
 see `dynamics.power_limited_hamiltonian`); the terminal conditions are the five target
 elements and L_K(Kf) = 0. Coplanar transfers (both orbits equatorial) keep ix = iy = L_K = 0
@@ -84,7 +84,7 @@ class PowerLimitedProblem:
         """
         Build the continuation system f(z, tau) = y(z) - [y~ + tau (y_f - y~)], y~ = y(z_start).
 
-        The start solves tau = 0 by construction (method.md section 5). The system is a
+        The start solves tau = 0 by construction (docs/method.md, section 5). The system is a
         callable (z, tau) -> (f, df/dz, df/dtau) of `continuation`, with a cheaper
         `residual(z, tau)`.
         """

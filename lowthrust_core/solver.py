@@ -1,8 +1,9 @@
 """
 Entry point of the optimiser: solve a TransferSpec, with progress and cancellation hooks.
 
-A solve is a chain of continuation stages (method.md section 5): the power-limited problem
-from zero costates, then, for constant thrust, the homotopy stages of `constant_thrust`.
+A solve is a chain of continuation stages (docs/method.md, section 5): the power-limited
+problem from zero costates, then, for constant thrust, the homotopy stages of
+`constant_thrust`.
 The stages run with integrators of tolerance max(solver.integrator_tolerance,
 CONTINUATION_TOLERANCE) and stop at the corrector tolerance; a last Newton polish on the
 final problem then meets solver.residual_tolerance with the requested integrator tolerance.

@@ -9,7 +9,7 @@ Conversions between ROS 2 parameters / messages and lowthrust_core objects (the 
 - Status: `status` builds the diagnostic_msgs/DiagnosticStatus; `status_values` reads it
   back. Values are text: strings as they are, everything else as JSON.
 
-Conventions of the messages (also in the README):
+Conventions of the messages (also in docs/node.md):
 - JointTrajectory `header.frame_id` carries the request id; one point per sample;
   `time_from_start` is the time since departure; `positions` hold the joint values in the
   units of CONTROL_JOINTS / ELEMENT_JOINTS.

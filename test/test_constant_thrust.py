@@ -23,7 +23,7 @@ SEED_C = 'config/transfers/seed_ot_20rev.yaml'
 
 
 def hamiltonian_numpy(x, m, lam, l_m, k, throttle, thrust, c, sigma, weight):
-    """(1 - w) H1 + w H2 from method.md sections 1-4, written independently of dynamics.py."""
+    """(1 - w) H1 + w H2 (docs/method.md, sections 1-4), written independently of dynamics.py."""
     p, ex, ey, ix, iy, lk = x
     l_p, l_ex, l_ey, l_ix, l_iy, l_lk = lam
     lon = k + lk

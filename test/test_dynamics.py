@@ -1,8 +1,8 @@
 """
 Dynamics in K: Gauss equations, the Kepler limit, the canonical equations, the Jacobian.
 
-Independent references used here: the Gauss equations in time of method.md section 1 written
-in numpy; 2 pi sqrt(a^3) for the Kepler period; central differences of the compiled
+Independent references used here: the Gauss equations in time (docs/method.md, section 1)
+written in numpy; 2 pi sqrt(a^3) for the Kepler period; central differences of the compiled
 Hamiltonian; and a complex-step Jacobian of the extremal flow integrated with scipy's DOP853,
 whose right-hand side is derived by hand below (dH/dx from the partial derivatives of the
 Gauss matrix M), not by heyoka's symbolic differentiation.
@@ -30,7 +30,7 @@ def random_states(count):
     return x, lam, k, accel
 
 
-# ---- the Gauss equations in time (method.md section 1), mu = 1, in numpy ----------------
+# ---- the Gauss equations in time (docs/method.md, section 1), mu = 1, in numpy -----------
 
 def gauss_rates_in_time(mee, accel):
     """Return d(p, ex, ey, ix, iy, L)/dt under accel (a_r, a_t, a_n), mu = 1."""

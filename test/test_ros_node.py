@@ -1,5 +1,5 @@
 """
-Integration tests of the lowthrust_optimiser node over DDS (issue 4's acceptance points).
+Integration tests of the lowthrust_optimiser node over DDS (the behaviour of docs/node.md).
 
 The package is built with colcon into a temporary workspace once (`ros_install`); the
 `optimiser` executable is resolved through the ament index as `ros2 run` does and started

@@ -1,5 +1,5 @@
 """
-Solution files, figures and the load / plot commands (issue 5).
+Solution files, figures and the load / plot commands (docs/files.md).
 
 Writers and readers: every column of profile.csv is present with its unit in its name and
 reads back exactly (shortest round-trip repr), the columns agree with each other (time in
@@ -33,7 +33,7 @@ ISSUE_COLUMNS = ('time_s', 'time_days', 'k_rad', 'revolutions', 'pitch_deg', 'ya
                  'L_rad', 'a_m', 'e', 'i_deg', 'raan_deg', 'arg_perigee_deg',
                  'perigee_radius_m', 'apogee_radius_m', 'x_m', 'y_m', 'z_m', 'vx_m_s',
                  'vy_m_s', 'vz_m_s', 'accel_r_m_s2', 'accel_t_m_s2', 'accel_n_m_s2')
-"""The columns issue 5 asks profile.csv for (and the RTN thrust acceleration)."""
+"""The columns docs/files.md lists for profile.csv (the RTN thrust acceleration included)."""
 UNIT_SUFFIXES = {'s': '_s', 'day': '_days', 'rad': '_rad', 'deg': '_deg', 'm/s^2': '_m_s2',
                  'kg': '_kg', 'm': '_m', 'm/s': '_m_s'}
 
