@@ -1,7 +1,7 @@
 """
 lowthrust_ros: the ROS 2 node around lowthrust_core (no physics here, only conversions).
 
-Interfaces, stated once (docs/node.md has the commands and the details):
+Interfaces, stated once (commands in README.md, the details in docs/node.md):
 
 - Node `lowthrust_optimiser`, executable `optimiser`.
 - Request: typed parameters named after the transfer schema of `lowthrust_core.spec`
