@@ -1,7 +1,7 @@
 """
 Compiled heyoka integrators of the extremal systems, built once per process and reused.
 
-Compiling an integrator costs about a second (method.md, pitfall 7), so each system is
+Compiling an integrator costs about a second (docs/method.md, pitfall 7), so each system is
 compiled once per (system, tolerance, perturbations) and every request changes only the
 initial state, the initial longitude and the runtime parameters (`hy.par`). Perturbations
 (`forces`) enter by name: their coefficients are runtime parameters, so a new J2 value does
