@@ -262,14 +262,20 @@ def certify_solution(solution, samples_per_revolution=SAMPLES_PER_REVOLUTION, rt
 
     The control is the extremal's `control_history` (power-limited: the acceleration
     history; constant thrust: the bang-bang thrust arcs with the mass integrated), flown in
-    the force model of the spec.
+    the force model of the spec. The arrival true longitude is checked against the one
+    imposed (L0 + 360 deg x revolutions) when the final longitude is fixed, else against the
+    extremal's own; the flight time is the extremal's (the fixed one when it is fixed).
 
-    :return: a Certificate (element errors against the target orbit, true longitude error
-        against Kf, time of flight, final mass for constant thrust).
+    :return: a Certificate (element errors against the target orbit, true longitude error,
+        time of flight, final mass for constant thrust).
     """
     trajectory = solution.trajectory
     geometry = trajectory.geometry
     control = trajectory.control_history(samples_per_revolution)
     initial = np.concatenate([geometry.x0[:5], [geometry.k0]])
-    return certify_control(control, solution.spec.units, initial, geometry.xf[:5],
-                           geometry.kf, rtol, atol, spec_perturbations(solution.spec))
+    if solution.spec.final_longitude == 'fixed':
+        longitude = geometry.arrival_longitude
+    else:
+        longitude = geometry.kf + float(trajectory.sample([geometry.kf])['mee_lk'][-1, 5])
+    return certify_control(control, solution.spec.units, initial, geometry.xf[:5], longitude,
+                           rtol, atol, spec_perturbations(solution.spec))

@@ -32,7 +32,7 @@ import time
 import numpy as np
 from scipy.optimize import brentq
 
-from . import certificate, contract, integrators
+from . import certificate, contract, end_conditions, integrators
 from .integrators import reset
 from .power_limited import costate_scale, Geometry, PowerLimited
 
@@ -58,20 +58,21 @@ class ConstantThrustProblem:
     :param regularised: integrate in s, dK/ds = sqrt(S^2 + eps_S), up to the event K = Kf.
     """
 
-    def __init__(self, spec, sigma, throttle_form, regularised):
+    def __init__(self, spec, sigma, throttle_form, regularised, homotopy=None, timed=False):
         self.spec = spec
         self.geometry = Geometry(spec)
         self.form = throttle_form
         self.regularised = regularised
-        self.homotopy = spec.solver['homotopy']
+        self.homotopy = spec.solver['homotopy'] if homotopy is None else homotopy
+        self.timed = timed
         units, craft = spec.units, spec.spacecraft
         self.free = self.geometry.free + [LM_INDEX]
         self.compiled = integrators.constant_thrust_variational(
             spec.solver['integrator_tolerance'], self.form, self.regularised, self.homotopy,
-            self.geometry.perturbations)
+            self.geometry.perturbations, timed)
         layout = self.compiled.layout
         self.rows = layout.index([integrators.STATES[i] for i in self.geometry.free] + ['l_m'])
-        self.pars = dict.fromkeys(integrators.CT_PARAMETERS, 0.0)
+        self.pars = dict.fromkeys(layout.parameters, 0.0)
         self.pars.update(sigma=sigma, thrust=craft.thrust_n / units.force_n,
                          exhaust_velocity=units.exhaust_velocity(craft.isp_s),
                          k_final=self.geometry.kf, **self.geometry.force_values)
@@ -144,13 +145,78 @@ class ConstantThrustProblem:
                 raise integrators.IntegrationError(
                     f'fuel-optimal propagation ended with {outcome[0]} before K = Kf')
         else:
-            outcome = ta.propagate_until(g.kf, max_steps=g.max_steps, callback=self.interrupt)
+            outcome = ta.propagate_until(self.pars['k_final'], max_steps=g.max_steps,
+                                         callback=self.interrupt)
             integrators.check_outcome(outcome, 'minimum-time propagation')
         return outcome[3]
 
     def system(self):
         """Return the continuation system: f = y - y_target with df/dz and df/dtau."""
         return _FixedTargetSystem(self)
+
+
+class ConstantThrustEnd(ConstantThrustProblem):
+    """
+    Shooting function of a constant-thrust problem with the spec's end conditions.
+
+    Built at the end of the homotopy (`path`, frozen by `final_path`) with the Hamiltonian
+    homotopy, which equals Petukhov's eq. 30 there (w = 1). The unknowns and the residual
+    are those of `end_conditions.EndConditions`.
+    """
+
+    def __init__(self, spec, sigma, throttle_form, regularised, path):
+        timed = spec.time_of_flight_days is not None
+        super().__init__(spec, sigma, throttle_form, regularised, 'hamiltonian', timed)
+        self.set_stage(*path)
+        self.conditions = end_conditions.EndConditions(spec, self.geometry,
+                                                       [COSTATES[i] for i in self.free])
+        self.end_function = integrators.constant_thrust_end(throttle_form,
+                                                            self.geometry.perturbations, timed)
+        self.geometry.max_steps *= 2  # room for a longer range than the guess
+
+    def end_state(self, z):
+        """Propagate the unknowns z to K_f: an `end_conditions.EndState`."""
+        costates, k_final, l_t = self.conditions.split(z)
+        self.pars.update(k_final=k_final)
+        if self.timed:
+            self.pars[integrators.TIME_COSTATE] = l_t
+        layout = self.compiled.layout
+        pars = self.parameters(1.0)
+        ta = reset(self.compiled.integrator,
+                   layout.initial_state(self.initial_values(self.full_costates(costates))),
+                   self.start(), pars)
+        self.last_steps = self._propagate(ta)
+        final = ta.state[:len(layout.states)].copy()
+        phi = layout.sensitivities(ta.state)
+        rhs = self.compiled.functions['rhs']
+        if self.regularised:
+            rate = rhs(final, pars=integrators.function_pars(rhs, pars))
+            k_row = layout.index('K')
+            phi = phi - np.outer(rate, phi[k_row]) / rate[k_row]
+            k_rates = rate / rate[k_row]
+        else:
+            k_rates = rhs(final, pars=integrators.function_pars(rhs, pars), time=k_final)
+        values = self.end_function(np.append(final[:14], k_final),
+                                   pars=integrators.function_pars(self.end_function, pars))
+        return end_conditions.EndState(layout, final, phi, k_rates, k_final, values)
+
+    def shoot(self, z):
+        """Terminal residual R(z) and dR/dz of the end conditions."""
+        return self.conditions.residual(self.end_state(z))
+
+    def system(self, z_start, final=False):
+        """Return the residual homotopy from z_start (final: Newton on R = 0 alone)."""
+        return end_conditions.ResidualHomotopy(self.shoot, lambda z: self.shoot(z)[0], z_start,
+                                               final)
+
+    def solved(self, z):
+        """Set K_f, l_t and the geometry of the unknowns z (for the trajectory)."""
+        _, k_final, l_t = self.conditions.split(z)
+        self.pars.update(k_final=k_final)
+        if self.timed:
+            self.pars[integrators.TIME_COSTATE] = l_t
+        self.geometry = Geometry(self.spec, k_final)
+        return self
 
 
 class _FixedTargetSystem:
@@ -187,7 +253,9 @@ class ConstantThrustTrajectory(contract.Extremal):
         self.costates = np.asarray(costates, dtype=float)
         self.compiled = integrators.constant_thrust_extremal(
             self.spec.solver['integrator_tolerance'], problem.form, problem.regularised,
-            problem.homotopy, self.geometry.perturbations)
+            problem.homotopy, self.geometry.perturbations, problem.timed)
+        self.time_costate = (problem.pars[integrators.TIME_COSTATE] if problem.timed
+                             else None)
         self.start = problem.start()
         self.initial_state = self.compiled.layout.initial_state(
             problem.initial_values(self.costates))
@@ -360,13 +428,24 @@ class ConstantThrust(contract.Problem):
         return COSTATES
 
     def condition_names(self):
-        """Return the free terminal elements (target elements, L_K(Kf) = 0) and l_m(Kf) = 0."""
-        return tuple(integrators.STATES[i] for i in Geometry(self.spec).free) + ('l_m',)
+        """Return the terminal conditions: elements, L_K or l_LK, l_m, and H, t of a variant."""
+        return self._end().rows
 
-    def trajectory(self, costates):
+    def _end(self):
+        geometry = Geometry(self.spec)
+        return end_conditions.EndConditions(
+            self.spec, geometry, [COSTATES[i] for i in geometry.free + [LM_INDEX]])
+
+    def trajectory(self, costates, k_final=None, l_t=None):
         """Return the extremal of these seven costates at the end of the homotopy (tau = 1)."""
-        problem = self.shooting(self.spec)
-        problem.set_stage(*final_path(self.stages()[-1][1]))
+        if self.spec.paper_end_conditions:
+            problem = self.shooting(self.spec)
+            problem.set_stage(*final_path(self.stages()[-1][1]))
+        else:
+            problem = self.end_shooting(self.spec)
+            problem = problem.solved(problem.conditions.join(
+                np.asarray(costates)[problem.free],
+                problem.geometry.kf if k_final is None else k_final, l_t or 0.0))
         return ConstantThrustTrajectory(problem, costates)
 
     def solve(self, run, warm):
@@ -393,8 +472,19 @@ class ConstantThrust(contract.Problem):
         scale = 2.0 if self.spec.solver['homotopy'] == 'petukhov_eq30' else 1.0
         return self._continue(run, np.append(scale * costates, 0.0), self.stages())
 
+    def end_shooting(self, spec):
+        """Return the ConstantThrustEnd (shooting function of the end conditions) for `spec`."""
+        return ConstantThrustEnd(spec, costate_scale(spec), self.throttle_form(),
+                                 self.regularised, final_path(self.stages()[-1][1]))
+
     def _continue(self, run, warm, plan):
-        """Constant-thrust stages from warm costates (plan None: Newton on the final problem)."""
+        """
+        Constant-thrust stages from warm costates (plan None: Newton on the final problem).
+
+        Then, when the spec's end conditions are not the paper's, the stage that frees the
+        end; the certificate flies the solution reached.
+        """
+        paper = self.spec.paper_end_conditions
         label, result, z = 'warm_start', None, None
         if plan is not None:
             problem = run.problem(self.shooting)
@@ -406,13 +496,19 @@ class ConstantThrust(contract.Problem):
                 if not result.converged:
                     break
                 z = result.z
-        if result is None or (result.converged and run.polish):
+        if result is None or (result.converged and run.polish and paper):
             problem = run.problem(self.shooting, coarse=False)
             problem.set_stage(*final_path(self.stages()[-1][1]))
             z = warm[problem.free] if z is None else z
             label = 'polish' if result is not None else label
             result = run.continue_stage(label, problem, problem.system(), z, None)
         costates = problem.full_costates(result.z)
+        if result.converged and not paper:
+            result, problem, free = end_conditions.free_end_stage(run, self.end_shooting,
+                                                                  result.z)
+            label = run.stages[-1]['stage']
+            problem = problem.solved(result.z)
+            costates = problem.full_costates(free)
         solution = run.solution(result.converged, result.status, run.message(result, label),
                                 result.max_residual, result.tau, costates,
                                 ConstantThrustTrajectory(problem, costates), finish=False)
@@ -457,6 +553,7 @@ class MinimumTime(ConstantThrust):
 
     name = 'min_time'
     regularised = False
+    minimises_time = True
 
     def throttle_form(self):
         """Full throttle throughout."""

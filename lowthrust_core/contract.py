@@ -8,7 +8,9 @@ probes a problem for what it can do. To add a problem:
 
 1. Subclass `Problem`. `name` is its key in `problems.REGISTRY` and the value of the spec's
    `problem`; `requires_thruster` tells the spec reader that spacecraft.thrust_n and
-   spacecraft.isp_s are required.
+   spacecraft.isp_s are required; `minimises_time` that the cost is the flight time (with a
+   free final longitude and a free angular range only such a problem has an optimum at a
+   free flight time).
 2. `unknown_names()`: the names of the shooting unknowns, in the order of the unknowns z;
    `costate_names()`: the names of all the initial costates a Solution stores (its
    `costates`), the unknowns among them. Both come from `integrators.Layout` names.
@@ -21,7 +23,8 @@ probes a problem for what it can do. To add a problem:
    (z, tau) -> (f, df/dz, df/dtau) with a cheaper `residual(z, tau)` (`continuation`).
    `warm` is None or initial costates of the length `costate_names()` (or those of the
    power-limited problem, six, which every problem can start from).
-5. `trajectory(costates)`: the extremal of given initial costates, an `Extremal`.
+5. `trajectory(costates, k_final=None, l_t=None)`: the extremal of given initial costates
+   (and of the K_f and time costate of a variant of the end conditions), an `Extremal`.
 6. Register the class in `problems.REGISTRY`.
 """
 
@@ -35,8 +38,11 @@ class Extremal(abc.ABC):
     An extremal of a problem, from its initial costates; sampled on request.
 
     :ivar spec: the TransferSpec.
-    :ivar geometry: the boundary data (`power_limited.Geometry`: x0, xf, K0, Kf).
+    :ivar geometry: the boundary data (`power_limited.Geometry`: x0, xf, K0, the K_f flown).
+    :ivar time_costate: the constant time costate l_t of a fixed-time problem, else None.
     """
+
+    time_costate = None
 
     def profile_at(self, k):
         """Sample the extremal at the auxiliary longitudes k [rad] as an SI `profile.Profile`."""
@@ -73,6 +79,7 @@ class Problem(abc.ABC):
 
     name = None
     requires_thruster = True
+    minimises_time = False
 
     def __init__(self, spec):
         self.spec = spec
@@ -94,5 +101,5 @@ class Problem(abc.ABC):
         """Solve from cold (warm None) or warm initial costates; return a Solution."""
 
     @abc.abstractmethod
-    def trajectory(self, costates):
-        """Return the Extremal of the given initial costates."""
+    def trajectory(self, costates, k_final=None, l_t=None):
+        """Return the Extremal of the given initial costates (K_f, l_t of a variant)."""

@@ -111,36 +111,65 @@ def _with_drift(hamiltonian, x, lam, K, accel):
 
 
 POWER_LIMITED_PARAMETERS = ('sigma',)
-"""Runtime parameters of the power-limited systems before the perturbations': sigma, the
-costate scale of `dynamics.power_limited_hamiltonian`."""
+"""Runtime parameters of the power-limited systems before the time costate's and the
+perturbations': sigma, the costate scale of `dynamics.power_limited_hamiltonian`."""
+TIME_COSTATE = 'l_t'
+"""Name of the time costate: a runtime parameter (it is constant, time appearing nowhere) of
+the systems of fixed-time problems, whose Hamiltonians gain l_t dt/dK."""
 
 
-def _power_limited_system(perturbations):
+def _with_time_costate(hamiltonian, x, K, par, timed):
+    return hamiltonian + par[TIME_COSTATE] * dynamics.time_rate(x, K) if timed else hamiltonian
+
+
+def power_limited_parameters(perturbations, timed):
+    """Runtime parameter names of a power-limited system, in order."""
+    return (POWER_LIMITED_PARAMETERS + ((TIME_COSTATE,) if timed else ())
+            + forces.parameter_names(forces.by_names(perturbations)))
+
+
+def power_limited_hamiltonian(x, lam, K, perturbations, timed):
+    """Hamiltonian of the power-limited problem in the force model: (H, name -> hy.par)."""
+    par = _parameter_map(power_limited_parameters(perturbations, timed))
+    hamiltonian = dynamics.power_limited_hamiltonian(x, lam, K, par['sigma'])
+    hamiltonian = _with_drift(hamiltonian, x, lam, K, _perturbation(x, K, perturbations, par))
+    return _with_time_costate(hamiltonian, x, K, par, timed), par
+
+
+def _power_limited_system(perturbations, timed):
     x, lam = dynamics.state_variables()
-    parameters = POWER_LIMITED_PARAMETERS + forces.parameter_names(
-        forces.by_names(perturbations))
-    par = _parameter_map(parameters)
-    hamiltonian = dynamics.power_limited_hamiltonian(x, lam, hy.time, par['sigma'])
-    hamiltonian = _with_drift(hamiltonian, x, lam, hy.time,
-                              _perturbation(x, hy.time, perturbations, par))
+    hamiltonian, par = power_limited_hamiltonian(x, lam, hy.time, perturbations, timed)
+    parameters = power_limited_parameters(perturbations, timed)
     return x, lam, par, parameters, dynamics.canonical_equations(hamiltonian, x, lam)
 
 
 @functools.lru_cache(maxsize=None)
-def power_limited_variational(tolerance, perturbations=()):
-    """Integrator of the power-limited extremals with first-order variations wrt lambda0."""
+def power_limited_variational(tolerance, perturbations=(), timed=False):
+    """
+    Integrator of the power-limited extremals with first-order variations wrt lambda0.
+
+    timed: the fixed-time system, with the time t [TU] as a state and the time costate l_t
+    as a runtime parameter and a variational argument.
+    """
     def build():
-        x, lam, _, parameters, system = _power_limited_system(perturbations)
-        variational = hy.var_ode_sys(system, list(lam), order=1)
-        layout = Layout(STATES + COSTATES, parameters, COSTATES)
-        integrator = hy.taylor_adaptive(variational, [1.0] + [0.0] * 11, tol=tolerance,
-                                        compact_mode=True, pars=[1.0] * len(parameters))
+        x, lam, par, parameters, system = _power_limited_system(perturbations, timed)
+        arguments = list(lam)
+        states = STATES + COSTATES
+        if timed:
+            system = system + [(hy.make_vars('t'), dynamics.time_rate(x, hy.time))]
+            arguments.append(par[TIME_COSTATE])
+            states = states + ('t',)
+        variational = hy.var_ode_sys(system, arguments, order=1)
+        layout = Layout(states, parameters, COSTATES + ((TIME_COSTATE,) if timed else ()))
+        integrator = hy.taylor_adaptive(variational, [1.0] + [0.0] * (len(states) - 1),
+                                        tol=tolerance, compact_mode=True,
+                                        pars=[1.0] * len(parameters))
         return Compiled(integrator, layout, {})
-    return _timed(('power_limited_variational', tolerance, perturbations), build)
+    return _timed(('power_limited_variational', tolerance, perturbations, timed), build)
 
 
 @functools.lru_cache(maxsize=None)
-def power_limited_extremal(tolerance, perturbations=()):
+def power_limited_extremal(tolerance, perturbations=(), timed=False):
     """
     Integrator of the power-limited extremals with time and cost quadratures.
 
@@ -148,7 +177,7 @@ def power_limited_extremal(tolerance, perturbations=()):
     (x, lambda; par sigma; time K) -> (a_r, a_t, a_n) [DU/TU^2] of the thrust.
     """
     def build():
-        x, lam, par, parameters, system = _power_limited_system(perturbations)
+        x, lam, par, parameters, system = _power_limited_system(perturbations, timed)
         t, cost = hy.make_vars('t', 'J1')
         accel = dynamics.power_limited_acceleration(x, lam, hy.time, par['sigma'])
         dt_dk = dynamics.time_rate(x, hy.time)
@@ -159,7 +188,31 @@ def power_limited_extremal(tolerance, perturbations=()):
                                         compact_mode=True, pars=[1.0] * len(parameters))
         control = hy.cfunc(list(accel), vars=list(x) + list(lam))
         return Compiled(integrator, layout, {'control': control})
-    return _timed(('power_limited_extremal', tolerance, perturbations), build)
+    return _timed(('power_limited_extremal', tolerance, perturbations, timed), build)
+
+
+def _end_function(hamiltonian, variables, K):
+    """Compile (H, dH/d variables..., dH/dK, dt/dK) over variables + [K]."""
+    x = variables[:6]
+    outputs = ([hamiltonian] + [hy.diff(hamiltonian, v) for v in variables]
+               + [hy.diff(hamiltonian, K), dynamics.time_rate(x, K)])
+    return hy.cfunc(outputs, vars=list(variables) + [K])
+
+
+@functools.lru_cache(maxsize=None)
+def power_limited_end(perturbations=(), timed=False):
+    """
+    Compiled (H, dH/dx, dH/dlambda, dH/dK, dt/dK) of the power-limited Hamiltonian.
+
+    Over the variables (x, lambda, K) and the parameters of `power_limited_parameters`: the
+    terminal conditions of free end points (docs/method.md, section 8) read it.
+    """
+    def build():
+        x, lam = dynamics.state_variables()
+        K = hy.make_vars('K_end')
+        hamiltonian, _ = power_limited_hamiltonian(x, lam, K, perturbations, timed)
+        return _end_function(hamiltonian, list(x) + list(lam), K)
+    return _timed(('power_limited_end', perturbations, timed), build)
 
 
 class Interrupt:
@@ -235,46 +288,59 @@ HOMOTOPIES = ('hamiltonian', 'petukhov_eq30')
 blended right-hand sides of Petukhov (2019) eq. 30 with the mass equations restored."""
 
 
-def constant_thrust_layout(regularised, perturbations=(), quadrature=False):
+def constant_thrust_parameters(perturbations=(), timed=False):
+    """Runtime parameter names of a constant-thrust system, in order."""
+    return (CT_PARAMETERS + ((TIME_COSTATE,) if timed else ())
+            + forces.parameter_names(forces.by_names(perturbations)))
+
+
+def constant_thrust_layout(regularised, perturbations=(), quadrature=False, timed=False):
     """
     Layout of a constant-thrust system.
 
     States x (6), m, lambda (6), l_m, then K when integrated in s (regularised), then the time
-    t [TU] when `quadrature`; the variational arguments are (lambda0, l_m0, tau).
+    t [TU] when `quadrature` or `timed`; the variational arguments are (lambda0, l_m0, tau),
+    and l_t when timed (a fixed-time system).
     """
     states = STATES + ('m',) + COSTATES + ('l_m',) + (('K',) if regularised else ())
-    parameters = CT_PARAMETERS + forces.parameter_names(forces.by_names(perturbations))
+    parameters = constant_thrust_parameters(perturbations, timed)
     if quadrature:
         return Layout(states + ('t',), parameters)
+    if timed:
+        return Layout(states + ('t',), parameters, COSTATES + ('l_m', 'tau', TIME_COSTATE))
     return Layout(states, parameters, COSTATES + ('l_m', 'tau'))
 
 
-def _constant_thrust_system(throttle_form, regularised, homotopy, perturbations):
+def _constant_thrust_system(throttle_form, regularised, homotopy, perturbations, timed=False):
     """
     Build the blended extremal system of the constant-thrust problems.
 
     throttle_form: 'full' (delta = 1: minimum time) or one of dynamics.SWITCH_SMOOTHINGS.
     regularised: integrate in s with dK/ds = sqrt(S^2 + eps_S) (K is then the last state),
-    else in K. homotopy: one of HOMOTOPIES. Returns (system, switching S, throttle delta,
-    direction, K expression, dt/d(independent variable)).
+    else in K. homotopy: one of HOMOTOPIES. timed: the Hamiltonian gains l_t dt/dK (only
+    with the 'hamiltonian' homotopy). Returns (system, switching S, throttle delta,
+    direction, K expression, dt/d(independent variable), the Hamiltonian H(delta(S)) or None
+    for eq. 30).
     """
     x, lam = dynamics.state_variables()
     m, l_m, placeholder = hy.make_vars('m', 'l_m', 'throttle_placeholder')
     K = hy.make_vars('K') if regularised else hy.time
-    parameters = constant_thrust_layout(regularised, perturbations).parameters
-    par = _parameter_map(parameters)
+    par = _parameter_map(constant_thrust_parameters(perturbations, timed))
     weight = par['w0'] + par['w1'] * par['tau']
     eps = par['eps0'] + par['eps1'] * par['tau']
     switching = dynamics.switching_function(x, m, lam, l_m, K, par['exhaust_velocity'])
     throttle = (hy.expression(1.0) if throttle_form == 'full'
                 else dynamics.smoothed_throttle(switching, eps, throttle_form))
     drift = _perturbation(x, K, perturbations, par)
+    value = None
     if homotopy == 'hamiltonian':
         h_om = dynamics.power_limited_hamiltonian(x, lam, K, par['sigma'])
         h_ot = dynamics.constant_thrust_hamiltonian(x, m, lam, l_m, K, placeholder,
                                                     par['thrust'], par['exhaust_velocity'])
         hamiltonian = _with_drift((1.0 - weight) * h_om + weight * h_ot, x, lam, K, drift)
+        hamiltonian = _with_time_costate(hamiltonian, x, K, par, timed)
         pairs = dynamics.canonical_equations(hamiltonian, list(x) + [m], list(lam) + [l_m])
+        value = hy.subs(hamiltonian, {'throttle_placeholder': throttle})
     else:
         rates = dynamics.petukhov_blend_rates(x, m, lam, l_m, K, weight, placeholder,
                                               par['thrust'], par['exhaust_velocity'],
@@ -294,7 +360,7 @@ def _constant_thrust_system(throttle_form, regularised, homotopy, perturbations)
         system = [(v, stretch * rhs) for v, rhs in system] + [(K, stretch)]
         dt = dt * stretch
     direction = dynamics.thrust_direction(x, lam, K)
-    return system, switching, throttle, direction, K, dt
+    return system, switching, throttle, direction, K, dt, value
 
 
 def _events(regularised, K):
@@ -304,32 +370,36 @@ def _events(regularised, K):
 
 @functools.lru_cache(maxsize=None)
 def constant_thrust_variational(tolerance, throttle_form, regularised, homotopy='hamiltonian',
-                                perturbations=()):
+                                perturbations=(), timed=False):
     """
     Integrate constant-thrust extremals with first-order variations wrt (lambda0, l_m0, tau).
 
+    timed: the fixed-time system (t a state, l_t a parameter and a variational argument).
     Function 'rhs': the right-hand side of the states as a compiled function of the states
     (needed for the moving-end-point correction).
     """
     def build():
-        layout = constant_thrust_layout(regularised, perturbations)
-        system, _, _, _, K, _ = _constant_thrust_system(throttle_form, regularised, homotopy,
-                                                        perturbations)
+        layout = constant_thrust_layout(regularised, perturbations, timed=timed)
+        system, _, _, _, K, dt, _ = _constant_thrust_system(throttle_form, regularised,
+                                                            homotopy, perturbations, timed)
+        if timed:
+            system = system + [(hy.make_vars('t'), dt)]
         variables = [v for v, _ in system]
-        arguments = [variables[layout.index(name)] for name in layout.arguments[:-1]]
-        variational = hy.var_ode_sys(system, arguments + [layout.par('tau')], order=1)
+        arguments = [variables[layout.index(name)] if name in layout.states
+                     else layout.par(name) for name in layout.arguments]
+        variational = hy.var_ode_sys(system, arguments, order=1)
         integrator = hy.taylor_adaptive(variational, [1.0] + [0.0] * (len(system) - 1),
                                         tol=tolerance, compact_mode=True,
                                         t_events=_events(regularised, K))
         rhs = hy.cfunc([r for _, r in system], vars=variables)
         return Compiled(integrator, layout, {'rhs': rhs})
     return _timed(('constant_thrust_variational', tolerance, throttle_form, regularised,
-                   homotopy, perturbations), build)
+                   homotopy, perturbations, timed), build)
 
 
 @functools.lru_cache(maxsize=None)
 def constant_thrust_extremal(tolerance, throttle_form, regularised, homotopy='hamiltonian',
-                             perturbations=()):
+                             perturbations=(), timed=False):
     """
     Integrate constant-thrust extremals with the time quadrature t [TU] appended to the state.
 
@@ -337,9 +407,10 @@ def constant_thrust_extremal(tolerance, throttle_form, regularised, homotopy='ha
     (without t): switching function, throttle and thrust direction.
     """
     def build():
-        layout = constant_thrust_layout(regularised, perturbations, quadrature=True)
-        system, switching, throttle, direction, K, dt = _constant_thrust_system(
-            throttle_form, regularised, homotopy, perturbations)
+        layout = constant_thrust_layout(regularised, perturbations, quadrature=True,
+                                        timed=timed)
+        system, switching, throttle, direction, K, dt, _ = _constant_thrust_system(
+            throttle_form, regularised, homotopy, perturbations, timed)
         variables = [v for v, _ in system]
         t = hy.make_vars('t')
         integrator = hy.taylor_adaptive(system + [(t, dt)], [1.0] + [0.0] * len(system),
@@ -348,4 +419,19 @@ def constant_thrust_extremal(tolerance, throttle_form, regularised, homotopy='ha
         outputs = hy.cfunc([switching, throttle, *direction], vars=variables)
         return Compiled(integrator, layout, {'outputs': outputs})
     return _timed(('constant_thrust_extremal', tolerance, throttle_form, regularised,
-                   homotopy, perturbations), build)
+                   homotopy, perturbations, timed), build)
+
+
+@functools.lru_cache(maxsize=None)
+def constant_thrust_end(throttle_form, perturbations=(), timed=False):
+    """
+    Compiled (H, dH/d(x, m, lambda, l_m), dH/dK, dt/dK) of the blended Hamiltonian H(delta(S)).
+
+    Over the variables (x, m, lambda, l_m, K) and the parameters of
+    `constant_thrust_parameters`: the terminal conditions of free end points read it.
+    """
+    def build():
+        system, _, _, _, K, _, hamiltonian = _constant_thrust_system(
+            throttle_form, True, 'hamiltonian', perturbations, timed)
+        return _end_function(hamiltonian, [v for v, _ in system][:14], K)
+    return _timed(('constant_thrust_end', throttle_form, perturbations, timed), build)

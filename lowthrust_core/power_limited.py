@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from . import certificate, continuation, contract, forces, integrators
+from . import certificate, continuation, contract, end_conditions, forces, integrators
 from .integrators import check_outcome, reset
 
 STEPS_PER_REVOLUTION_LIMIT = 2000
@@ -36,15 +36,17 @@ class Geometry:
     the perturbations' runtime parameters).
     """
 
-    def __init__(self, spec):
+    def __init__(self, spec, kf=None):
         mee0 = spec.initial_orbit.mee(spec.units.length_m / 1e3)
         meef = spec.target_orbit.mee(spec.units.length_m / 1e3)
         self.k0 = float(mee0[5])
-        self.kf = self.k0 + 2.0 * math.pi * spec.revolutions
+        self.arrival_longitude = self.k0 + 2.0 * math.pi * spec.revolutions
+        self.kf = self.arrival_longitude if kf is None else float(kf)
         self.x0 = np.concatenate([mee0[:5], [0.0]])
         self.xf = np.concatenate([meef[:5], [0.0]])
         self.free = [0, 1, 2] if spec.coplanar else list(range(6))
-        self.max_steps = int(STEPS_PER_REVOLUTION_LIMIT * spec.revolutions) + 1000
+        self.max_steps = int(STEPS_PER_REVOLUTION_LIMIT * (self.kf - self.k0)
+                             / (2.0 * math.pi)) + 1000
         active = forces.active(spec)
         self.perturbations = forces.names(active)
         self.force_values = dict(zip(forces.parameter_names(active),
@@ -141,19 +143,79 @@ class _TargetHomotopy:
         return y - (self.y_start + tau * self.delta)
 
 
+class PowerLimitedEnd:
+    """
+    Shooting function of the power-limited problem with the spec's end conditions.
+
+    The unknowns and the terminal residual are those of `end_conditions.EndConditions`: the
+    free costates, then K_f when the angular range is free and l_t when the time is fixed.
+    """
+
+    def __init__(self, spec):
+        self.spec = spec
+        self.geometry = Geometry(spec)
+        self.sigma = costate_scale(spec)
+        self.conditions = end_conditions.EndConditions(
+            spec, self.geometry, [integrators.COSTATES[i] for i in self.geometry.free])
+        timed = self.conditions.timed
+        self.compiled = integrators.power_limited_variational(
+            spec.solver['integrator_tolerance'], self.geometry.perturbations, timed)
+        self.end_function = integrators.power_limited_end(self.geometry.perturbations, timed)
+        self.interrupt = integrators.NO_INTERRUPT
+        self.last_steps = 0
+
+    def full_costates(self, costates):
+        """Six costates from the free ones."""
+        lam = np.zeros(6)
+        lam[self.geometry.free] = costates
+        return lam
+
+    def end_state(self, z):
+        """Propagate the unknowns z to K_f: an `end_conditions.EndState`."""
+        g, layout = self.geometry, self.compiled.layout
+        costates, k_final, l_t = self.conditions.split(z)
+        pars = layout.par_values({'sigma': self.sigma, integrators.TIME_COSTATE: l_t,
+                                  **g.force_values})
+        state0 = layout.initial_state(initial_values(g, self.full_costates(costates), t=0.0))
+        ta = reset(self.compiled.integrator, state0, g.k0, pars)
+        max_steps = int(g.max_steps * max(1.0, (k_final - g.k0) / (g.kf - g.k0)))
+        outcome = ta.propagate_until(k_final, max_steps=max_steps, callback=self.interrupt)
+        check_outcome(outcome, 'power-limited propagation')
+        self.last_steps = outcome[3]
+        final = ta.state[:len(layout.states)].copy()
+        values = self.end_function(np.append(final[:12], k_final),
+                                   pars=integrators.function_pars(self.end_function, pars))
+        gradient = values[1:13]
+        rates = np.concatenate([gradient[6:], -gradient[:6], [values[-1]] if l_t is not None
+                                and self.conditions.timed else []])
+        return end_conditions.EndState(layout, final, layout.sensitivities(ta.state), rates,
+                                       k_final, values)
+
+    def shoot(self, z):
+        """Terminal residual R(z) and dR/dz of the end conditions."""
+        return self.conditions.residual(self.end_state(z))
+
+    def system(self, z_start, final=False):
+        """Return the residual homotopy from z_start (final: Newton on R = 0 alone)."""
+        return end_conditions.ResidualHomotopy(self.shoot, lambda z: self.shoot(z)[0], z_start,
+                                               final)
+
+
 class PowerLimitedTrajectory(contract.Extremal):
     """The extremal of given initial costates, sampled on request (canonical units)."""
 
-    def __init__(self, spec, costates, sigma):
+    def __init__(self, spec, costates, sigma, k_final=None, l_t=None):
         self.spec = spec
-        self.geometry = Geometry(spec)
+        self.geometry = Geometry(spec, k_final)
         self.costates = np.asarray(costates, dtype=float)
         self.sigma = sigma
         self.power_w = spec.spacecraft.jet_power_w
         self.compiled = integrators.power_limited_extremal(spec.solver['integrator_tolerance'],
-                                                           self.geometry.perturbations)
+                                                           self.geometry.perturbations,
+                                                           l_t is not None)
         self.pars = self.compiled.layout.par_values(
-            {'sigma': sigma, **self.geometry.force_values})
+            {'sigma': sigma, integrators.TIME_COSTATE: l_t, **self.geometry.force_values})
+        self.time_costate = l_t
         self._peak = None
 
     def states(self, k):
@@ -244,27 +306,42 @@ class PowerLimited(contract.Problem):
     requires_thruster = False
 
     def unknown_names(self):
-        """Costates of the free elements (l_p, l_ex, l_ey for coplanar transfers)."""
-        return tuple(integrators.COSTATES[i] for i in Geometry(self.spec).free)
+        """Return the costates of the free elements, then K_f and l_t of a variant."""
+        return self._end().unknowns
 
     def costate_names(self):
         """Return the six costates of (p, ex, ey, ix, iy, L_K)."""
         return integrators.COSTATES
 
     def condition_names(self):
-        """Terminal elements of the free rows: the target elements and L_K(Kf) = 0."""
-        return tuple(integrators.STATES[i] for i in Geometry(self.spec).free)
+        """Return the terminal conditions: elements, L_K or l_LK, and H, t of a variant."""
+        return self._end().rows
 
-    def trajectory(self, costates):
-        """Return the PowerLimitedTrajectory of these six costates."""
-        return PowerLimitedTrajectory(self.spec, costates, costate_scale(self.spec))
+    def _end(self):
+        geometry = Geometry(self.spec)
+        return end_conditions.EndConditions(
+            self.spec, geometry, [integrators.COSTATES[i] for i in geometry.free])
+
+    def trajectory(self, costates, k_final=None, l_t=None):
+        """Return the PowerLimitedTrajectory of these six costates (K_f, l_t of a variant)."""
+        return PowerLimitedTrajectory(self.spec, costates, costate_scale(self.spec), k_final,
+                                      l_t)
 
     def solve(self, run, warm):
-        """Solve the power-limited problem (the first stage of every problem)."""
-        result, costates = self.solve_stage(run, warm, final=True)
+        """Solve the power-limited problem, then free its end when the spec says so."""
+        paper = self.spec.paper_end_conditions
+        result, costates = self.solve_stage(run, warm, final=paper)
+        k_final = l_t = None
+        if result.converged and not paper:
+            free = Geometry(self.spec).free
+            result, problem, free_costates = end_conditions.free_end_stage(
+                run, PowerLimitedEnd, costates[free])
+            costates = problem.full_costates(free_costates)
+            _, k_final, l_t = problem.conditions.split(result.z)
+            l_t = l_t if problem.conditions.timed else None
         return run.solution(result.converged, result.status, run.message(result, self.name),
                             result.max_residual, result.tau, costates,
-                            self.trajectory(costates))
+                            self.trajectory(costates, k_final, l_t))
 
     def solve_stage(self, run, warm, final):
         """

@@ -85,7 +85,8 @@ class Solution:
             'message': self.message,
             'max_residual': float(self.max_residual),
             'tau': float(self.tau),
-            'revolutions': float(spec.revolutions),
+            'revolutions': float((g.kf - g.k0) / (2.0 * np.pi)),
+            'final_true_longitude_deg': float(np.degrees(g.kf + samples['mee_lk'][-1, 5])),
             'time_of_flight_days': float(fine.time_s[-1] / 86400.0),
             'energy_cost_m2_s3': (None if energy is None
                                   else float(energy[-1] * units.energy_cost_m2_s3)),
@@ -95,6 +96,8 @@ class Solution:
             'costates': [float(c) for c in self.costates],
             **{key: self.stats[key] for key in sorted(self.stats)},
         }
+        if self.trajectory.time_costate is not None:
+            summary['time_costate'] = float(self.trajectory.time_costate)
         if self.certificate is not None:
             summary['certificate'] = self.certificate
         if self.trajectory.thrust_arcs() is not None:

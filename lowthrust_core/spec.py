@@ -5,7 +5,10 @@ Schema (SI, km and degrees; every unit is in the key's name):
 
     name: seed-om-20rev
     problem: power_limited        # power_limited | fuel_optimal | min_time
-    revolutions: 20               # angular range dK / 2 pi (the final true longitude is fixed)
+    revolutions: 20               # angular range dK / 2 pi (arrival at L0 + 360 deg x this)
+    final_longitude: fixed        # fixed | free (optional: arrive anywhere on the target orbit)
+    angular_range: fixed          # fixed | free (optional: K_f free, the physical problem)
+    time_of_flight_days: 120      # optional: a fixed flight time (absent: free, optimal)
     central_body: {mu_km3_s2: 398600.44, radius_km: 6371.0,   # j2 optional (default 0)
                    j2: 1.08262668e-3, j2_radius_km: 6378.137}
     initial_orbit: {perigee_altitude_km: 10000, apogee_altitude_km: 60000,
@@ -138,11 +141,20 @@ class TransferSpec:
     solver: dict = field(default_factory=lambda: dict(SOLVER_DEFAULTS))
     j2: float = 0.0
     j2_radius_km: float = J2_RADIUS_KM
+    final_longitude: str = 'fixed'
+    angular_range: str = 'fixed'
+    time_of_flight_days: float = None
 
     @property
     def units(self):
         """Canonical units of this transfer (length = GEO radius, mu = 1, mass = m0)."""
         return CanonicalUnits(GEO_RADIUS_KM * 1e3, self.mu_km3_s2 * 1e9, self.spacecraft.mass_kg)
+
+    @property
+    def paper_end_conditions(self):
+        """Tell whether the end is Petukhov's: fixed K range, L_K(K_f) = 0, free flight time."""
+        return (self.final_longitude == 'fixed' == self.angular_range
+                and self.time_of_flight_days is None)
 
     @property
     def coplanar(self):
@@ -165,7 +177,11 @@ class TransferSpec:
                 d['true_longitude_deg'] = o.true_longitude_deg
             return d
         craft = {k: v for k, v in vars(self.spacecraft).items() if v is not None}
+        timed = ({} if self.time_of_flight_days is None
+                 else {'time_of_flight_days': self.time_of_flight_days})
         return {'name': self.name, 'problem': self.problem, 'revolutions': self.revolutions,
+                'final_longitude': self.final_longitude, 'angular_range': self.angular_range,
+                **timed,
                 'central_body': {'mu_km3_s2': self.mu_km3_s2, 'radius_km': self.body_radius_km,
                                  'j2': self.j2, 'j2_radius_km': self.j2_radius_km},
                 'initial_orbit': orbit(self.initial_orbit, True),
@@ -284,8 +300,41 @@ def _solver_settings(data, name):
     return settings
 
 
-TOP_KEYS = ('name', 'problem', 'revolutions', 'central_body', 'initial_orbit', 'target_orbit',
-            'spacecraft', 'solver')
+TOP_KEYS = ('name', 'problem', 'revolutions', 'final_longitude', 'angular_range',
+            'time_of_flight_days', 'central_body', 'initial_orbit', 'target_orbit', 'spacecraft',
+            'solver')
+END_CHOICES = ('fixed', 'free')
+"""Values of final_longitude and angular_range."""
+
+
+def _choice(data, key):
+    value = data.get(key, 'fixed')
+    if value not in END_CHOICES:
+        raise SpecError(key, f'must be one of {", ".join(END_CHOICES)}, got {value!r}')
+    return value
+
+
+def _end_conditions(data, problem, coplanar):
+    """Validate final_longitude, angular_range and time_of_flight_days together."""
+    final_longitude = _choice(data, 'final_longitude')
+    angular_range = _choice(data, 'angular_range')
+    days = data.get('time_of_flight_days')
+    if days is not None:
+        days = _number(days, 'time_of_flight_days', 0.0, 1e5, low_open=True)
+    kind = problems.get(problem)
+    if angular_range == 'free' and final_longitude == 'fixed' and coplanar:
+        raise SpecError('angular_range', 'free with a fixed final longitude leaves nothing free '
+                        'for a coplanar transfer (the arrival longitude is K_f itself): use '
+                        'angular_range: fixed')
+    if angular_range == 'free' and final_longitude == 'free':
+        if kind.minimises_time and days is not None:
+            raise SpecError('time_of_flight_days', f'{problem} with a free final longitude and '
+                            'a free angular range minimises the flight time: it cannot be fixed')
+        if not kind.minimises_time and days is None:
+            raise SpecError('time_of_flight_days', f'{problem} with a free final longitude and '
+                            'a free angular range has no optimum (every revolution added lowers '
+                            'the cost): fix time_of_flight_days, or the final longitude')
+    return final_longitude, angular_range, days
 
 
 def parse(data):
@@ -312,8 +361,10 @@ def parse(data):
     target = _orbit(_require(data, 'target_orbit', ''), 'target_orbit', radius, False)
     spacecraft = _spacecraft(_require(data, 'spacecraft', ''), problem)
     solver = _solver_settings(data.get('solver'), 'solver')
+    coplanar = initial.inclination_deg == 0.0 == target.inclination_deg
+    final_longitude, angular_range, days = _end_conditions(data, problem, coplanar)
     return TransferSpec(name, problem, revolutions, mu, radius, initial, target, spacecraft,
-                        solver, j2, j2_radius)
+                        solver, j2, j2_radius, final_longitude, angular_range, days)
 
 
 def set_path(data, dotted_key, value):

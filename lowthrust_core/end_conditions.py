@@ -1,0 +1,225 @@
+"""
+End conditions past the paper's: free final longitude, free angular range, fixed flight time.
+
+Petukhov (2019) fixes the range K_f = K0 + 2 pi N and L_K(K_f) = 0, and leaves the flight
+time free, whose optimality then holds by itself (the time costate is zero). The variants,
+derived in docs/method.md, section 8 (H is the problem's Hamiltonian in K, with its cost):
+
+- final_longitude free: L_K(K_f) is free; its transversality condition is l_LK(K_f) = 0.
+- angular_range free, final_longitude fixed: K_f is an unknown, the arrival true longitude
+  K_f + L_K(K_f) = L0 + 2 pi N is kept, and the transversality condition of K_f is
+  H(K_f) + l_LK(K_f) = 0.
+- angular_range free, final_longitude free: K_f is an unknown, l_LK(K_f) = 0, H(K_f) = 0.
+- time_of_flight_days given: the time costate l_t is an unknown (a constant: the time appears
+  in no equation), every Hamiltonian gains l_t dt/dK, and t(K_f) = T.
+
+A variant is solved from the paper's solution over the guessed range (where K_f = K0 + 2 pi N
+and l_t = 0 solve it) by one more continuation stage on the residual homotopy
+R(z) - (1 - tau) R(z_start) = 0, which holds at z_start for tau = 0 and is the variant's
+R(z) = 0 at tau = 1.
+"""
+
+import math
+
+import numpy as np
+
+from . import continuation, integrators
+
+TIME_COSTATE = integrators.TIME_COSTATE
+K_FINAL = 'k_final'
+"""Name of the final auxiliary longitude K_f [rad] among the unknowns of a free range."""
+HAMILTONIAN_ROW = 'H'
+"""Name of the transversality condition of K_f among the terminal conditions."""
+
+
+class EndConditions:
+    """
+    The end conditions of a spec, and the terminal residual they impose.
+
+    :param spec: the TransferSpec (final_longitude, angular_range, time_of_flight_days).
+    :param geometry: its `power_limited.Geometry` (x0, xf, K0 and the guessed K_f).
+    :param costate_names: names of the shooting costates (free ones) of the problem.
+    """
+
+    def __init__(self, spec, geometry, costate_names):
+        self.free_longitude = spec.final_longitude == 'free'
+        self.free_range = spec.angular_range == 'free'
+        self.timed = spec.time_of_flight_days is not None
+        self.time_of_flight = (spec.time_of_flight_days * 86400.0 / spec.units.time_s
+                               if self.timed else None)
+        self.geometry = geometry
+        self.arrival_longitude = geometry.kf  # L0 + 2 pi N: K0 = L0 and L_K(K0) = 0
+        self.unknowns = (tuple(costate_names) + ((K_FINAL,) if self.free_range else ())
+                         + ((TIME_COSTATE,) if self.timed else ()))
+        self.elements = [integrators.STATES[i] for i in geometry.free if i < 5]
+        self.in_plane = 5 not in geometry.free  # coplanar: L_K stays 0, no L_K row
+        self.rows = tuple(self._rows(costate_names))
+
+    def _rows(self, costate_names):
+        rows = list(self.elements)
+        if not self.in_plane:
+            rows.append('l_LK' if self.free_longitude else 'L' if self.free_range else 'LK')
+        if 'l_m' in costate_names:
+            rows.append('l_m')
+        if self.free_range:
+            rows.append(HAMILTONIAN_ROW)
+        if self.timed:
+            rows.append('t')
+        return rows
+
+    def split(self, z):
+        """Return (free costates, K_f [rad], l_t) from the unknowns z."""
+        z = np.asarray(z, dtype=float)
+        n = len(self.unknowns) - self.free_range - self.timed
+        k_final = z[n] if self.free_range else self.geometry.kf
+        l_t = z[-1] if self.timed else 0.0
+        return z[:n], float(k_final), float(l_t)
+
+    def join(self, costates, k_final, l_t):
+        """Return the unknowns z from free costates, K_f and l_t."""
+        return np.concatenate([costates, [k_final] if self.free_range else [],
+                               [l_t] if self.timed else []])
+
+    def residual(self, end):
+        """
+        Terminal residual R and its Jacobian dR/dz from an `EndState`.
+
+        :return: (R, dR/dz): rows in the order of `rows`, columns of `unknowns`.
+        """
+        names = end.layout.states
+        index = {name: i for i, name in enumerate(names)}
+        target = dict(zip(integrators.STATES, self.geometry.xf))
+        rows, gradients = [], []
+        for row in self.rows:
+            gradient = np.zeros(len(names))
+            explicit = 0.0  # d row / d K_f at fixed final state
+            if row in self.elements:
+                value = end.final[index[row]] - target[row]
+                gradient[index[row]] = 1.0
+            elif row == 'L':  # the arrival true longitude K_f + L_K(K_f)
+                value = end.k_final + end.final[index['LK']] - self.arrival_longitude
+                gradient[index['LK']] = 1.0
+                explicit = 1.0
+            elif row == HAMILTONIAN_ROW:
+                value = end.hamiltonian
+                gradient[:len(end.hamiltonian_gradient)] = end.hamiltonian_gradient
+                explicit = end.hamiltonian_k
+                if not self.free_longitude and not self.in_plane:
+                    value += end.final[index['l_LK']]
+                    gradient[index['l_LK']] += 1.0
+            elif row == 't':
+                value = end.final[index['t']] - self.time_of_flight
+                gradient[index['t']] = 1.0
+            else:  # LK (fixed range), l_LK, l_m: zero at the end
+                value = end.final[index[row]]
+                gradient[index[row]] = 1.0
+            rows.append(value)
+            gradients.append((gradient, explicit))
+        jacobian = np.empty((len(rows), len(self.unknowns)))
+        columns = [end.layout.arguments.index(name) for name in self.unknowns
+                   if name != K_FINAL]
+        sensitivities = end.sensitivities[:, columns]
+        for r, (gradient, explicit) in enumerate(gradients):
+            row = gradient @ sensitivities
+            if self.free_range:
+                row = np.insert(row, self.unknowns.index(K_FINAL),
+                                gradient @ end.k_rates + explicit)
+            jacobian[r] = row
+        if self.free_range and self.timed:  # H holds l_t dt/dK: its explicit l_t derivative
+            h_row = self.rows.index(HAMILTONIAN_ROW)
+            jacobian[h_row, self.unknowns.index(TIME_COSTATE)] += end.time_rate
+        return np.array(rows), jacobian
+
+
+class EndState:
+    """
+    What a shooting function knows at K_f for the end conditions (canonical units).
+
+    :ivar layout: the `integrators.Layout` of the variational system.
+    :ivar final: the state at K_f (layout.states).
+    :ivar sensitivities: d final / d arguments at fixed K_f (layout.arguments columns).
+    :ivar k_rates: d final / dK at K_f.
+    :ivar k_final: K_f [rad].
+    :ivar hamiltonian: H at K_f; hamiltonian_gradient: dH / d the first states; hamiltonian_k:
+        the explicit dH/dK.
+    """
+
+    def __init__(self, layout, final, sensitivities, k_rates, k_final, end_values):
+        self.layout = layout
+        self.final = final
+        self.sensitivities = sensitivities
+        self.k_rates = k_rates
+        self.k_final = k_final
+        count = (len(end_values) - 3)
+        self.hamiltonian = float(end_values[0])
+        self.hamiltonian_gradient = np.asarray(end_values[1:1 + count])
+        self.hamiltonian_k = float(end_values[1 + count])
+        self.time_rate = float(end_values[2 + count])
+
+
+class ResidualHomotopy:
+    """
+    The continuation system R(z) - (1 - tau) R(z_start) of a free-end stage.
+
+    :param shoot: callable z -> (R, dR/dz), raising integrators.IntegrationError on failure.
+    :param residual_only: callable z -> R (cheaper), same failures.
+    :param z_start: the start (a solution of the paper's problem, extended).
+    :param final: True for a Newton polish on R(z) = 0 alone (no tau).
+    """
+
+    def __init__(self, shoot, residual_only, z_start, final=False):
+        self.shoot = shoot
+        self.residual_only = residual_only
+        self.size = len(z_start)
+        self.start = np.zeros(self.size) if final else shoot(z_start)[0]
+
+    def __call__(self, z, tau):
+        try:
+            value, jacobian = self.shoot(z)
+        except integrators.IntegrationError:
+            nan = np.full(self.size, np.nan)
+            return nan, np.full((self.size, self.size), np.nan), nan
+        return value - (1.0 - tau) * self.start, jacobian, self.start.copy()
+
+    def residual(self, z, tau):
+        try:
+            return self.residual_only(z) - (1.0 - tau) * self.start
+        except integrators.IntegrationError:
+            return np.full(self.size, np.nan)
+
+
+STAGE = 'end_conditions'
+"""Label of the continuation stage that frees the end."""
+
+
+def free_end_stage(run, factory, start):
+    """
+    Continue from the paper's solution to the spec's end conditions, then polish.
+
+    :param run: the `solver.Run`.
+    :param factory: callable spec -> shooting function with `conditions` and `system`.
+    :param start: the free costates of the paper's solution (K_f = K0 + 2 pi N, l_t = 0).
+    :return: (ContinuationResult, the last shooting function, free costates).
+    """
+    problem = run.problem(factory)
+    conditions = problem.conditions
+    z0 = conditions.join(start, conditions.geometry.kf, 0.0)
+    try:
+        system = problem.system(z0)
+    except integrators.IntegrationError as error:
+        status = run.interrupt.reason or 'start_failed'
+        return (continuation.ContinuationResult(
+            z0, 0.0, False, status, f'{status} before the first step ({error})', math.inf,
+            np.full((len(z0), len(z0)), np.nan), 0, 0, 0), problem, start)
+    result = run.continue_stage(STAGE, problem, system, z0, run.stage_end_tolerance(),
+                                set_up=1)
+    if result.converged and run.polish:
+        problem = run.problem(factory, coarse=False)
+        result = run.continue_stage('polish', problem, problem.system(result.z, final=True),
+                                    result.z, None)
+    return result, problem, conditions.split(result.z)[0]
+
+
+def revolutions(geometry, k_final):
+    """Angular range flown [revolutions] from K0 to K_f."""
+    return (k_final - geometry.k0) / (2.0 * math.pi)

@@ -1,0 +1,174 @@
+"""
+End conditions past the paper's: free final longitude, free angular range, fixed flight time.
+
+Derivatives: the terminal residual's Jacobian (with the K_f column and the time costate)
+against central differences, for the power-limited system in K and the constant-thrust
+systems in s and in K. Solutions on case A (20 revolutions, power-limited): a freed end
+cannot do worse than the paper's, each transversality condition holds, the flight time
+fixed at the free-time optimum gives the free-time solution back with a zero time costate
+(Petukhov 2019, conclusion), and the certificate checks the conditions imposed.
+"""
+
+import math
+
+import lowthrust_core as lc
+from lowthrust_core import certificate, end_conditions, problems, spec as spec_module
+from lowthrust_core.constant_thrust import ConstantThrustEnd, final_path
+from lowthrust_core.power_limited import costate_scale, PowerLimitedEnd
+import numpy as np
+from numpy.testing import assert_allclose
+import pytest
+
+SEED_A = 'config/transfers/seed_om_20rev.yaml'
+SEED_C = 'config/transfers/seed_ot_20rev.yaml'
+LAMBDA0 = np.array([0.391, 0.439, 0.00529, -0.586, -0.00354, -0.0705])
+"""Initial costates near the 20-revolution case A solution (sigma = T c scaling)."""
+
+
+def spec_of(path, **keys):
+    return spec_module.parse({**lc.load(path).as_dict(), **keys})
+
+
+def differences(shoot, z, step=1e-6):
+    """Central differences of the residual of shoot(z) -> (R, dR/dz)."""
+    columns = []
+    for j in range(len(z)):
+        h = step * max(1.0, abs(z[j]))
+        plus, minus = z.copy(), z.copy()
+        plus[j] += h
+        minus[j] -= h
+        columns.append((shoot(plus)[0] - shoot(minus)[0]) / (2.0 * h))
+    return np.array(columns).T
+
+
+@pytest.mark.parametrize('keys', [
+    {'angular_range': 'free', 'time_of_flight_days': 3.0},
+    {'angular_range': 'free', 'final_longitude': 'free', 'time_of_flight_days': 3.0},
+    {'final_longitude': 'free'},
+])
+def test_power_limited_end_jacobian_matches_central_differences(keys):
+    spec = spec_of(SEED_A, revolutions=1.5, **keys)
+    problem = PowerLimitedEnd(spec)
+    z = problem.conditions.join(LAMBDA0, problem.geometry.kf + 0.02, 0.01)
+    value, jacobian = problem.shoot(z)
+    assert len(value) == len(z) == len(problem.conditions.rows)
+    expected = differences(problem.shoot, z)
+    assert np.max(np.abs(expected)) > 1e-2  # the check is not vacuous
+    assert_allclose(jacobian, expected, rtol=2e-6, atol=2e-8 * np.max(np.abs(expected)))
+
+
+@pytest.mark.parametrize('problem_name, keys', [
+    ('fuel_optimal', {'angular_range': 'free', 'time_of_flight_days': 3.0}),
+    ('fuel_optimal', {'final_longitude': 'free'}),
+    ('min_time', {'angular_range': 'free', 'final_longitude': 'free'}),
+])
+def test_constant_thrust_end_jacobian_matches_central_differences(problem_name, keys):
+    """In s with the moving end point (fuel-optimal) and in K (minimum time)."""
+    spec = spec_of(SEED_C, problem=problem_name, revolutions=1.5, **keys)
+    kind = problems.get(problem_name)(spec)
+    problem = ConstantThrustEnd(spec, costate_scale(spec), kind.throttle_form(),
+                                kind.regularised, final_path(kind.stages()[0][1]))
+    costates = np.array([0.14, 0.13, 0.002, -0.17, -0.003, -0.03, -0.13])
+    z = problem.conditions.join(costates, problem.geometry.kf + 0.02, 0.01)
+    value, jacobian = problem.shoot(z)
+    assert len(value) == len(z)
+    expected = differences(problem.shoot, z)
+    assert np.max(np.abs(expected)) > 1e-2
+    assert_allclose(jacobian, expected, rtol=2e-5, atol=2e-7 * np.max(np.abs(expected)))
+
+
+@pytest.fixture(scope='module')
+def paper():
+    return lc.solve(lc.load(SEED_A))
+
+
+def energy(solution):
+    return solution.summary()['energy_cost_m2_s3']
+
+
+def final_costates(solution):
+    g = solution.trajectory.geometry
+    return solution.trajectory.sample([g.kf])['costates'][-1]
+
+
+def test_free_final_longitude_does_not_cost_more_and_frees_l_lk(paper):
+    solution = lc.solve(lc.load(SEED_A, ['final_longitude=free']))
+    assert solution.converged, solution.message
+    assert energy(solution) <= energy(paper)
+    assert abs(final_costates(solution)[5]) <= 1e-10
+    assert solution.certificate is None
+    cert = certificate.certify_solution(solution)
+    assert cert.max_element_error <= 1e-6
+    assert abs(cert.longitude_error_rad) <= 1e-6  # against its own arrival longitude
+
+
+def test_fixed_arrival_longitude_with_a_free_range(paper):
+    """K_f + L_K(K_f) = L0 + 360 deg x 20 and H(K_f) + l_LK(K_f) = 0: J not above the paper's."""
+    solution = lc.solve(lc.load(SEED_A, ['angular_range=free']))
+    assert solution.converged, solution.message
+    summary = solution.summary()
+    assert summary['energy_cost_m2_s3'] <= energy(paper)
+    arrival = paper.trajectory.geometry.arrival_longitude
+    assert_allclose(math.radians(summary['final_true_longitude_deg']), arrival, rtol=0,
+                    atol=1e-10)
+    assert summary['revolutions'] != 20.0  # L_K(K_f) no longer zero: K_f moved
+    cert = certificate.certify_solution(solution)
+    assert cert.max_element_error <= 1e-6
+    assert abs(cert.longitude_error_rad) <= 1e-6
+
+
+def test_flight_time_fixed_at_the_free_time_optimum_gives_it_back(paper):
+    """The paper's claim: with K as variable the free flight time is optimal by itself."""
+    days = paper.summary()['time_of_flight_days']
+    solution = lc.solve(lc.load(SEED_A, [f'time_of_flight_days={days!r}']))
+    assert solution.converged, solution.message
+    summary = solution.summary()
+    assert_allclose(summary['energy_cost_m2_s3'], energy(paper), rtol=1e-9)
+    assert abs(summary['time_costate']) <= 1e-8
+    assert_allclose(summary['time_of_flight_days'], days, rtol=1e-12)
+
+
+def test_free_end_names_its_unknowns_and_conditions():
+    spec = lc.load(SEED_A, ['angular_range=free', 'time_of_flight_days=30'])
+    problem = problems.get(spec.problem)(spec)
+    assert problem.unknown_names()[-2:] == (end_conditions.K_FINAL, 'l_t')
+    assert problem.condition_names()[-3:] == ('L', end_conditions.HAMILTONIAN_ROW, 't')
+
+
+@pytest.mark.parametrize('overrides, field', [
+    (['final_longitude=free', 'angular_range=free'], 'time_of_flight_days'),
+    (['problem=fuel_optimal', 'final_longitude=free', 'angular_range=free'],
+     'time_of_flight_days'),
+    (['problem=min_time', 'final_longitude=free', 'angular_range=free',
+      'time_of_flight_days=90'], 'time_of_flight_days'),
+    (['final_longitude=anywhere'], 'final_longitude'),
+    (['angular_range=3'], 'angular_range'),
+    (['time_of_flight_days=-1'], 'time_of_flight_days'),
+    (['time_of_flight_days=.nan'], 'time_of_flight_days'),
+    (['initial_orbit.inclination_deg=0', 'target_orbit.inclination_deg=0',
+      'angular_range=free'], 'angular_range'),
+])
+def test_invalid_end_conditions_name_the_field(overrides, field):
+    with pytest.raises(lc.SpecError) as error:
+        lc.load(SEED_A, overrides)
+    assert error.value.field == field
+
+
+def test_saved_spec_round_trips_the_end_conditions():
+    spec = lc.load(SEED_A, ['final_longitude=free', 'angular_range=free',
+                            'time_of_flight_days=30.5'])
+    again = spec_module.parse(spec.as_dict())
+    assert (again.final_longitude, again.angular_range, again.time_of_flight_days) == (
+        'free', 'free', 30.5)
+
+
+@pytest.mark.slow
+def test_case_c_fixed_arrival_longitude_gains_mass():
+    """Case C: the physical fixed-arrival problem ends heavier than the paper's (904.3991 kg)."""
+    paper_c = lc.solve(lc.load(SEED_C))
+    free = lc.solve(lc.load(SEED_C, ['angular_range=free']))
+    assert free.converged, free.message
+    gain_kg = free.summary()['final_mass_kg'] - paper_c.summary()['final_mass_kg']
+    assert gain_kg >= 0.0
+    assert free.certificate['max_element_error'] <= 1e-6
+    assert abs(free.certificate['longitude_error_rad']) <= 1e-6
