@@ -25,6 +25,7 @@ import time
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 
 import lowthrust_core as lc  # noqa: E402
+from lowthrust_core import certificate  # noqa: E402
 
 CASES = pathlib.Path(__file__).resolve().parents[1] / 'config' / 'transfers'
 FO80 = ('seed_mintime_80rev.yaml', ['problem=fuel_optimal'])
@@ -40,7 +41,7 @@ def solve(name, overrides):
     summary = solution.summary()
     g = solution.trajectory.geometry
     end = solution.trajectory.sample([g.kf])
-    cert = summary.get('certificate') or {}
+    cert = summary.get('certificate') or certificate.certify_solution(solution).as_dict()
     return {
         'case': name, 'overrides': overrides, 'converged': solution.converged,
         'status': solution.status, 'max_residual': solution.max_residual,
