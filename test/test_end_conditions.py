@@ -172,3 +172,45 @@ def test_case_c_fixed_arrival_longitude_gains_mass():
     assert gain_kg >= 0.0
     assert free.certificate['max_element_error'] <= 1e-6
     assert abs(free.certificate['longitude_error_rad']) <= 1e-6
+
+
+def test_free_range_optimum_is_the_minimum_over_fixed_ranges():
+    """
+    The transversality condition H + l_LK = 0 picks the best K_f: an independent scan.
+
+    At K_f fixed near the free-range optimum (the H row and the K_f column dropped), Newton
+    meets the same arrival longitude; J is higher on both sides, and the vertex of the
+    parabola through three values, extrapolated to a zero step, is the free-range K_f.
+    """
+    spec = lc.load(SEED_A, ['revolutions=3', 'angular_range=free'])
+    free = lc.solve(spec)
+    assert free.converged, free.message
+    problem = PowerLimitedEnd(spec)
+    conditions = problem.conditions
+    k_best = free.trajectory.geometry.kf
+    keep = [i for i, row in enumerate(conditions.rows) if row != end_conditions.HAMILTONIAN_ROW]
+    column = conditions.unknowns.index(end_conditions.K_FINAL)
+    start = free.costates[problem.geometry.free]
+
+    def energy_at(k_final):
+        costates = start.copy()
+        for _ in range(20):
+            value, jacobian = problem.shoot(conditions.join(costates, k_final, 0.0))
+            value, jacobian = value[keep], np.delete(jacobian[keep], column, axis=1)
+            if np.max(np.abs(value)) < 1e-12:
+                break
+            costates = costates - np.linalg.solve(jacobian, value)
+        assert np.max(np.abs(value)) < 1e-12
+        trajectory = problems.get(spec.problem)(spec).trajectory(
+            problem.full_costates(costates), k_final)
+        return trajectory.sample([trajectory.geometry.k0, k_final])['energy'][-1]
+
+    def vertex(step):
+        j_minus, j_best, j_plus = (energy_at(k_best + d) for d in (-step, 0.0, step))
+        assert j_minus > j_best < j_plus
+        return k_best + 0.5 * step * (j_minus - j_plus) / (j_minus - 2.0 * j_best + j_plus)
+
+    # The parabola's vertex is off by O(step^2) (the cubic term): Richardson removes it.
+    coarse, fine = vertex(0.01), vertex(0.005)
+    assert abs(fine - k_best) < abs(coarse - k_best)
+    assert abs((4.0 * fine - coarse) / 3.0 - k_best) < 1e-5
