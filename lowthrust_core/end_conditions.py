@@ -19,6 +19,7 @@ R(z) - (1 - tau) R(z_start) = 0, which holds at z_start for tau = 0 and is the v
 R(z) = 0 at tau = 1.
 """
 
+import dataclasses
 import math
 
 import numpy as np
@@ -217,7 +218,39 @@ def free_end_stage(run, factory, start):
         problem = run.problem(factory, coarse=False)
         result = run.continue_stage('polish', problem, problem.system(result.z, final=True),
                                     result.z, None)
+    if result.converged and conditions.free_range:
+        result = _check_range_minimum(run, conditions, result)
     return result, problem, conditions.split(result.z)[0]
+
+
+def range_curvature(conditions, jacobian):
+    """
+    Derivative of the K_f row along the solutions of the other rows: dH~/dK_f there.
+
+    With the other conditions held (their rows solved for the other unknowns), the cost c
+    of the transfer as a function of K_f has c'(K_f) = -H~(K_f), H~ the K_f row (H, plus
+    l_LK for a fixed arrival longitude): a minimum of the cost needs this derivative < 0
+    (checked by a scan of fixed ranges in test/test_end_conditions.py).
+    """
+    i = conditions.rows.index(HAMILTONIAN_ROW)
+    j = conditions.unknowns.index(K_FINAL)
+    rows = [r for r in range(len(conditions.rows)) if r != i]
+    columns = [c for c in range(len(conditions.unknowns)) if c != j]
+    along = np.linalg.solve(jacobian[np.ix_(rows, columns)], jacobian[rows, j])
+    return float(jacobian[i, j] - jacobian[i, columns] @ along)
+
+
+def _check_range_minimum(run, conditions, result):
+    """Refuse a free range whose K_f maximises the cost along the range (a wrong extremal)."""
+    curvature = range_curvature(conditions, result.jacobian)
+    run.stats['range_curvature'] = curvature
+    if curvature < 0.0:
+        return result
+    flown = revolutions(conditions.geometry, conditions.split(result.z)[1])
+    return dataclasses.replace(result, converged=False, status='not_minimal', message=(
+        f'the extremal found at {flown:.6g} revolutions is a maximum of the cost along the '
+        f'angular range (dH/dK_f = {curvature:.3g} > 0): neighbouring revolution counts do '
+        'better; start from another revolutions guess'))
 
 
 def revolutions(geometry, k_final):
