@@ -204,9 +204,29 @@ class ConstantThrustEnd(ConstantThrustProblem):
         """Terminal residual R(z) and dR/dz of the end conditions."""
         return self.conditions.residual(self.end_state(z))
 
+    def terminal_residual(self, z):
+        """Terminal residual R(z) alone, from the extremal without variational equations."""
+        costates, k_final, l_t = self.conditions.split(z)
+        self.pars.update(k_final=k_final)
+        if self.timed:
+            self.pars[integrators.TIME_COSTATE] = l_t
+        compiled = integrators.constant_thrust_extremal(
+            self.spec.solver['integrator_tolerance'], self.form, self.regularised, self.homotopy,
+            self.geometry.perturbations, self.timed)
+        pars = self.parameters(1.0)
+        reset(compiled.integrator,
+              compiled.layout.initial_state(self.initial_values(self.full_costates(costates))),
+              self.start(), pars)
+        self._propagate(compiled.integrator)
+        final = compiled.integrator.state.copy()
+        values = self.end_function(np.append(final[:14], k_final),
+                                   pars=integrators.function_pars(self.end_function, pars))
+        end = end_conditions.EndState(compiled.layout, final, None, None, k_final, values)
+        return self.conditions.values(end)[0]
+
     def system(self, z_start, final=False):
         """Return the residual homotopy from z_start (final: Newton on R = 0 alone)."""
-        return end_conditions.ResidualHomotopy(self.shoot, lambda z: self.shoot(z)[0], z_start,
+        return end_conditions.ResidualHomotopy(self.shoot, self.terminal_residual, z_start,
                                                final)
 
     def solved(self, z):

@@ -81,11 +81,12 @@ class EndConditions:
         return np.concatenate([costates, [k_final] if self.free_range else [],
                                [l_t] if self.timed else []])
 
-    def residual(self, end):
+    def values(self, end):
         """
-        Terminal residual R and its Jacobian dR/dz from an `EndState`.
+        Terminal residual R from an `EndState`, with each row's gradient.
 
-        :return: (R, dR/dz): rows in the order of `rows`, columns of `unknowns`.
+        :return: (R, [(d row / d final state, explicit d row / dK_f)]), rows in the order of
+            `rows`.
         """
         names = end.layout.states
         index = {name: i for i, name in enumerate(names)}
@@ -116,6 +117,15 @@ class EndConditions:
                 gradient[index[row]] = 1.0
             rows.append(value)
             gradients.append((gradient, explicit))
+        return np.array(rows), gradients
+
+    def residual(self, end):
+        """
+        Terminal residual R and its Jacobian dR/dz from an `EndState` with sensitivities.
+
+        :return: (R, dR/dz): rows in the order of `rows`, columns of `unknowns`.
+        """
+        rows, gradients = self.values(end)
         jacobian = np.empty((len(rows), len(self.unknowns)))
         columns = [end.layout.arguments.index(name) for name in self.unknowns
                    if name != K_FINAL]
@@ -129,7 +139,7 @@ class EndConditions:
         if self.free_range and self.timed:  # H holds l_t dt/dK: its explicit l_t derivative
             h_row = self.rows.index(HAMILTONIAN_ROW)
             jacobian[h_row, self.unknowns.index(TIME_COSTATE)] += end.time_rate
-        return np.array(rows), jacobian
+        return rows, jacobian
 
 
 class EndState:
@@ -138,8 +148,9 @@ class EndState:
 
     :ivar layout: the `integrators.Layout` of the variational system.
     :ivar final: the state at K_f (layout.states).
-    :ivar sensitivities: d final / d arguments at fixed K_f (layout.arguments columns).
-    :ivar k_rates: d final / dK at K_f.
+    :ivar sensitivities: d final / d arguments at fixed K_f (layout.arguments columns), or
+        None for a residual alone.
+    :ivar k_rates: d final / dK at K_f (None for a residual alone).
     :ivar k_final: K_f [rad].
     :ivar hamiltonian: H at K_f; hamiltonian_gradient: dH / d the first states; hamiltonian_k:
         the explicit dH/dK.

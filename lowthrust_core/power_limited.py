@@ -195,10 +195,29 @@ class PowerLimitedEnd:
         """Terminal residual R(z) and dR/dz of the end conditions."""
         return self.conditions.residual(self.end_state(z))
 
+    def terminal(self, z):
+        """Terminal residual R(z) alone, from the extremal without variational equations."""
+        g = self.geometry
+        compiled = integrators.power_limited_extremal(self.spec.solver['integrator_tolerance'],
+                                                      g.perturbations, self.conditions.timed)
+        costates, k_final, l_t = self.conditions.split(z)
+        pars = compiled.layout.par_values({'sigma': self.sigma, integrators.TIME_COSTATE: l_t,
+                                           **g.force_values})
+        state0 = compiled.layout.initial_state(
+            initial_values(g, self.full_costates(costates), t=0.0, J1=0.0))
+        ta = reset(compiled.integrator, state0, g.k0, pars)
+        max_steps = int(g.max_steps * max(1.0, (k_final - g.k0) / (g.kf - g.k0)))
+        outcome = ta.propagate_until(k_final, max_steps=max_steps, callback=self.interrupt)
+        check_outcome(outcome, 'power-limited propagation')
+        final = ta.state.copy()
+        values = self.end_function(np.append(final[:12], k_final),
+                                   pars=integrators.function_pars(self.end_function, pars))
+        end = end_conditions.EndState(compiled.layout, final, None, None, k_final, values)
+        return self.conditions.values(end)[0]
+
     def system(self, z_start, final=False):
         """Return the residual homotopy from z_start (final: Newton on R = 0 alone)."""
-        return end_conditions.ResidualHomotopy(self.shoot, lambda z: self.shoot(z)[0], z_start,
-                                               final)
+        return end_conditions.ResidualHomotopy(self.shoot, self.terminal, z_start, final)
 
 
 class PowerLimitedTrajectory(contract.Extremal):

@@ -214,3 +214,24 @@ def test_free_range_optimum_is_the_minimum_over_fixed_ranges():
     coarse, fine = vertex(0.01), vertex(0.005)
     assert abs(fine - k_best) < abs(coarse - k_best)
     assert abs((4.0 * fine - coarse) / 3.0 - k_best) < 1e-5
+
+
+@pytest.mark.parametrize('path, keys', [
+    (SEED_A, {'angular_range': 'free', 'time_of_flight_days': 3.0}),
+    (SEED_C, {'angular_range': 'free', 'time_of_flight_days': 3.0}),
+    (SEED_C, {'problem': 'min_time', 'angular_range': 'free', 'final_longitude': 'free'}),
+])
+def test_residual_alone_equals_the_variational_residual(path, keys):
+    """The cheap residual (extremal without variations) is the one of the shooting function."""
+    spec = spec_of(path, revolutions=1.5, **keys)
+    kind = problems.get(spec.problem)(spec)
+    if not kind.requires_thruster:  # the power-limited problem
+        problem, costates = PowerLimitedEnd(spec), LAMBDA0
+        cheap = problem.terminal
+    else:
+        problem = ConstantThrustEnd(spec, costate_scale(spec), kind.throttle_form(),
+                                    kind.regularised, final_path(kind.stages()[0][1]))
+        costates = np.array([0.14, 0.13, 0.002, -0.17, -0.003, -0.03, -0.13])
+        cheap = problem.terminal_residual
+    z = problem.conditions.join(costates, problem.geometry.kf + 0.02, 0.01)
+    assert_allclose(cheap(z), problem.shoot(z)[0], rtol=1e-10, atol=1e-12)
