@@ -10,7 +10,7 @@ same way):
     load DIR [--json] [--certify]
     plot DIR
     sweep FILE.yaml --revolutions|--thrust-n|--isp-s START:STOP:STEP [--set ...] [--out DIR]
-          [--workers N] [--chains M] [--retry-failed] [--quiet]
+          [--workers N] [--chains M] [--certify all|final|V1,...] [--retry-failed] [--quiet]
 
 `solve` reads a transfer specification (the YAML schema of `spec`), applies the overrides,
 solves it and prints the summary: with `--json` exactly one JSON object on stdout (the keys
@@ -18,8 +18,9 @@ of `Solution.summary()`, non-finite numbers as null), otherwise a readable table
 progress line per continuation step on stderr (tau, residual, elapsed time).
 
 `sweep` solves a family by natural-parameter continuation (see `sweep`) and writes, in
-`--out DIR` (default the current folder), a CSV, a JSON-lines file of costates and a PNG;
-stdout lists the counts and the files, stderr shows a progress bar. A re-run resumes.
+`--out DIR` (default the current folder), a CSV, a JSON-lines file of costates and a PNG
+(`plots.plot_sweep`); stdout lists the counts and the files, stderr shows a progress bar
+(`progress_bar`). A re-run resumes. docs/sweeps.md is the reference.
 
 Exit status: 0 converged (every member, for sweep); 1 solved but not converged (the reason
 on stderr); 2 invalid specification or usage (the field named on stderr); 3 the solver failed
@@ -40,7 +41,7 @@ import signal
 import sys
 import time
 
-from . import solver, spec as spec_module, storage
+from . import progress_bar, solver, spec as spec_module, storage
 
 EXIT_CONVERGED = 0
 EXIT_NOT_CONVERGED = 1
@@ -246,24 +247,40 @@ def run_sweep(args, stdout, stderr):
         print('error: --workers and --chains must be at least 1, --max-halvings at least 0',
               file=stderr)
         return EXIT_INVALID
+    certify = None
+    if args.certify != 'all':
+        try:
+            certify = [] if args.certify == 'final' else sweep.parse_range(args.certify)
+        except sweep.SweepError as error:
+            print(f'error: --certify: write all, final or V1,V2,...: {one_line(error)}',
+                  file=stderr)
+            return EXIT_INVALID
+    bar = None if args.quiet else progress_bar.ProgressBar(stderr, parameter)
     try:
         result = sweep.run_sweep(spec, parameter, values, out_dir=args.out,
-                                 workers=args.workers, chains=args.chains,
-                                 progress=not args.quiet, retry_failed=args.retry_failed,
+                                 workers=args.workers, chains=args.chains, progress=bar,
+                                 retry_failed=args.retry_failed,
                                  max_halvings=args.max_halvings,
-                                 cold_restart=not args.no_cold_restart, plot=not args.no_plot,
-                                 stream=stderr)
+                                 cold_restart=not args.no_cold_restart, certify=certify)
+        plot_path = None
+        if not args.no_plot and result.rows:
+            from . import plots  # matplotlib is imported only when figures are drawn
+            plot_path = plots.plot_sweep(result.csv_path, family_digest=result.family_hash,
+                                         title=f'{spec.name} ({spec.problem})')
     except sweep.SweepError as error:
         print(f'error: {one_line(error)}', file=stderr)
         return EXIT_INVALID
     except OSError as error:
         print(f'error: cannot write in {args.out}: {one_line(error)}', file=stderr)
         return EXIT_FAILED
+    finally:
+        if bar is not None:
+            bar.close()
     converged = sum(1 for row in result.rows if row['converged'])
     print(f'{len(values)} members: {converged} converged, {len(result.failed)} failed, '
           f'{len(values) - len(result.rows)} not solved; {result.solved} solved in this run '
           f'in {result.wall_time_s:.1f} s', file=stdout)
-    for path in (result.csv_path, result.costates_path, result.plot_path):
+    for path in (result.csv_path, result.costates_path, plot_path):
         if path is not None and path.exists():
             print(path, file=stdout)
     for row in result.failed:
@@ -308,6 +325,10 @@ def add_sweep_command(subparsers):
                         help='times the step to a failing member is halved (default 4)')
     parser.add_argument('--no-cold-restart', action='store_true',
                         help='do not solve cold a member that halving does not reach')
+    parser.add_argument('--certify', default='all', metavar='WHICH',
+                        help='members whose constant-thrust solution is certified (flown '
+                             'again in Cartesian coordinates): all (default), final (the '
+                             'last member only) or V1,V2,... (these and the last)')
     parser.add_argument('--retry-failed', action='store_true',
                         help='on resume, solve again the members recorded as failed')
     parser.add_argument('--no-plot', action='store_true', help='do not write the PNG')

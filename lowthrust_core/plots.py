@@ -14,6 +14,9 @@ Figures of a solution directory, drawn with matplotlib's Agg backend (no display
   meridian planes (x, z) and (y, z), thrust arcs solid and coasts dashed, with the central
   body and the target orbit to scale.
 
+`plot_sweep(csv_path)` draws the figure of a sweep (`sweep.run_sweep`): final mass and flight
+time against the swept parameter, failed members as red lines.
+
 Only `matplotlib.figure.Figure` is used (never pyplot), so plotting changes no global state
 and needs no display; every file is written to a temporary name and renamed into place.
 """
@@ -29,7 +32,7 @@ from matplotlib.patches import Circle
 from matplotlib.ticker import StrMethodFormatter
 import numpy as np
 
-from . import elements, storage
+from . import elements, storage, sweep, sweep_files
 
 DPI = 110
 """Resolution of the PNG files [dots per inch]; figures are 10-13 inches wide."""
@@ -52,6 +55,7 @@ FIGURES = ('control', 'apsides', 'eccentricity_inclination', 'switching', 'proje
 THRUST_COLOR = 'tab:red'
 COAST_COLOR = 'tab:blue'
 TARGET_COLOR = 'tab:green'
+FAILED_COLOR = 'tab:red'
 
 
 def _title(spec):
@@ -440,3 +444,41 @@ def plot_saved(saved, directory=None):
 def plot_directory(directory):
     """Read a solution directory (`storage.load`) and write its PNG figures into it."""
     return plot_saved(storage.load(directory))
+
+
+def plot_sweep(csv_path, png_path=None, family_digest=None, title=None):
+    """
+    Plot final mass [kg] and flight time [days] against the swept parameter of a sweep CSV.
+
+    :param csv_path: the CSV written by `sweep.run_sweep` (the parameter is its first column).
+    :param png_path: output PNG (default: the CSV path with suffix .png).
+    :param family_digest: plot only rows of this family_hash (default: the first row's).
+    :param title: figure title (default: the CSV's stem).
+    :return: the PNG path.
+    """
+    csv_path = pathlib.Path(csv_path)
+    png_path = csv_path.with_suffix('.png') if png_path is None else pathlib.Path(png_path)
+    parameter, rows = sweep_files.read_csv(csv_path)
+    if family_digest is None and rows:
+        family_digest = rows[0]['family_hash']
+    rows = sorted((r for r in rows if r['family_hash'] == family_digest),
+                  key=lambda r: r[parameter])
+    good = [r for r in rows if r['converged'] and r['time_of_flight_days'] is not None]
+    bad = [r[parameter] for r in rows if not r['converged']]
+    figure = _new_figure(9, 6.5)
+    axes = figure.subplots(2, 1, sharex=True)
+    panels = (('final_mass_kg', 'final mass [kg]'), ('time_of_flight_days', 'flight time [days]'))
+    for axis, (column, label) in zip(axes, panels):
+        pairs = [(r[parameter], r[column]) for r in good if r[column] is not None]
+        if pairs:
+            axis.plot(*zip(*pairs), '.-', markersize=4, linewidth=0.8)
+        for value in bad:
+            axis.axvline(value, color=FAILED_COLOR, linewidth=0.8, alpha=0.6)
+        axis.set_ylabel(label, fontsize=FONT_SIZE)
+        _style(axis)
+    axes[-1].set_xlabel(sweep.PARAMETERS.get(parameter, (None, parameter))[1],
+                        fontsize=FONT_SIZE)
+    failed = f', {len(bad)} failed (red)' if bad else ''
+    axes[0].set_title(f'{title or csv_path.stem}: {len(good)} members{failed}',
+                      fontsize=FONT_SIZE + 1)
+    return _write_png(figure, png_path)

@@ -10,7 +10,8 @@ import subprocess
 import sys
 
 import lowthrust_core as lc
-from lowthrust_core import cli, sweep
+from lowthrust_core import certificate, cli, plots, sweep, sweep_files
+import matplotlib.image
 import numpy as np
 import pytest
 
@@ -54,8 +55,13 @@ def test_split_chains_is_contiguous_and_balanced():
 
 
 def test_three_member_sweep_converges_with_warm_starts(base, tmp_path):
-    result = sweep.run_sweep(base, 'revolutions', VALUES, out_dir=tmp_path, progress=False)
+    calls = []
+    result = sweep.run_sweep(base, 'revolutions', VALUES, out_dir=tmp_path,
+                             progress=lambda row, done, total: calls.append((row, done, total)))
     assert result.converged
+    assert calls[0] == (None, 0, 3)
+    assert [(row['revolutions'], done, total) for row, done, total in calls[1:]] == [
+        (3.0, 1, 3), (3.5, 2, 3), (4.0, 3, 3)]
     assert [row['revolutions'] for row in result.rows] == VALUES
     cold = [lc.solve(lc.load(SEED_20, [f'revolutions={v}'])) for v in VALUES]
     for row, solution in zip(result.rows, cold):
@@ -71,9 +77,14 @@ def test_three_member_sweep_converges_with_warm_starts(base, tmp_path):
             row['propagations'], solution.stats['propagations'])
     rows = read_csv(result.csv_path)
     assert [float(r['revolutions']) for r in rows] == VALUES
-    assert tuple(rows[0]) == sweep.csv_columns('revolutions')
+    assert tuple(rows[0]) == sweep_files.csv_columns('revolutions')
     assert result.costates_path.exists()
-    assert result.plot_path.exists() and result.plot_path.stat().st_size > 1000
+    assert [r['certified'] for r in rows] == ['False'] * 3  # power-limited: no certificate
+    png = plots.plot_sweep(result.csv_path, family_digest=result.family_hash)
+    assert png == result.csv_path.with_suffix('.png')
+    # Agg Figure of 9 x 6.5 inches at plots.DPI: the PNG's size in pixels says so.
+    assert matplotlib.image.imread(png).shape[:2] == (round(6.5 * plots.DPI),
+                                                      round(9 * plots.DPI))
 
 
 @pytest.mark.parametrize('mode', ['not_converged', 'raises'])
@@ -91,8 +102,7 @@ def test_failed_member_leaves_the_others_and_the_csv(base, tmp_path, monkeypatch
                                    status='stalled', message='injected stall')
 
     monkeypatch.setattr(sweep.solver, 'solve', solve)
-    result = sweep.run_sweep(base, 'revolutions', VALUES, out_dir=tmp_path, progress=False,
-                             max_halvings=2)
+    result = sweep.run_sweep(base, 'revolutions', VALUES, out_dir=tmp_path, max_halvings=2)
     assert not result.converged
     good, bad, after = result.rows
     assert good['converged'] and after['converged']
@@ -107,12 +117,41 @@ def test_failed_member_leaves_the_others_and_the_csv(base, tmp_path, monkeypatch
     assert after['warm_started'] and after['warm_from'] == 3.375
     rows = read_csv(result.csv_path)
     assert [r['converged'] for r in rows] == ['True', 'False', 'True']
-    assert [len(r) for r in rows] == [len(sweep.csv_columns('revolutions'))] * 3
+    assert [len(r) for r in rows] == [len(sweep_files.csv_columns('revolutions'))] * 3
+
+
+def test_certify_asks_the_solver_for_the_final_and_the_requested_members(base, tmp_path,
+                                                                         monkeypatch):
+    """The sweep passes certify=False for the others; certified rows carry the errors."""
+    real_solve = lc.solver.solve
+    asked = {}
+
+    def solve(spec, certify=True, **kwargs):
+        # solver.solve's certify seam: a certificate only when asked for.
+        asked.setdefault(spec.revolutions, []).append(certify)
+        solution = real_solve(spec, **kwargs)
+        solution.certificate = (certificate.certify_solution(solution).as_dict() if certify
+                                else None)
+        return solution
+
+    monkeypatch.setattr(sweep.solver, 'solve', solve)
+    values = [3.0, 3.5, 4.0, 4.5]
+    result = sweep.run_sweep(base, 'revolutions', values, out_dir=tmp_path, certify=[3.5])
+    assert result.converged
+    assert asked == {3.0: [False], 3.5: [True], 4.0: [False], 4.5: [True]}
+    assert [row['certified'] for row in result.rows] == [False, True, False, True]
+    for row in result.rows:
+        if row['certified']:
+            assert row['certificate_element_error'] <= 1e-6
+            assert abs(row['certificate_longitude_error_rad']) <= 1e-6
+        else:
+            assert row['certificate_element_error'] is None
+    with pytest.raises(sweep.SweepError, match='certify: 3.7 not among the members'):
+        sweep.run_sweep(base, 'revolutions', values, out_dir=tmp_path, certify=[3.7])
 
 
 def test_invalid_member_is_recorded_and_the_chain_goes_on(base, tmp_path):
-    result = sweep.run_sweep(base, 'thrust_n', [0.29, -1.0, 0.35], out_dir=tmp_path,
-                             progress=False, plot=False)
+    result = sweep.run_sweep(base, 'thrust_n', [0.29, -1.0, 0.35], out_dir=tmp_path)
     assert [row['status'] for row in result.rows] == ['converged', 'invalid', 'converged']
     assert 'spacecraft.thrust_n' in result.rows[1]['message']
     assert result.rows[2]['warm_from'] == 0.29
@@ -120,16 +159,14 @@ def test_invalid_member_is_recorded_and_the_chain_goes_on(base, tmp_path):
 
 
 def test_resume_skips_members_already_done(base, tmp_path, monkeypatch):
-    first = sweep.run_sweep(base, 'revolutions', VALUES[:2], out_dir=tmp_path, progress=False,
-                            plot=False)
+    first = sweep.run_sweep(base, 'revolutions', VALUES[:2], out_dir=tmp_path)
     assert first.converged and first.solved == 2
     solved = []
     real_solve = lc.solver.solve
     monkeypatch.setattr(sweep.solver, 'solve',
                         lambda spec, **kw: solved.append(spec.revolutions)
                         or real_solve(spec, **kw))
-    again = sweep.run_sweep(base, 'revolutions', VALUES, out_dir=tmp_path, progress=False,
-                            plot=False)
+    again = sweep.run_sweep(base, 'revolutions', VALUES, out_dir=tmp_path)
     assert again.converged and again.solved == 1
     assert solved == [4.0]
     assert again.rows[2]['warm_started'] and again.rows[2]['warm_from'] == 3.5
@@ -137,7 +174,7 @@ def test_resume_skips_members_already_done(base, tmp_path, monkeypatch):
     assert len(read_csv(again.csv_path)) == 3
     # Another specification (a different tolerance) does not match: solved again.
     other = sweep.run_sweep(base.with_solver(residual_tolerance=1e-9), 'revolutions',
-                            VALUES[:1], out_dir=tmp_path, progress=False, plot=False)
+                            VALUES[:1], out_dir=tmp_path)
     assert other.solved == 1
     assert len(read_csv(other.csv_path)) == 4
 
@@ -152,9 +189,8 @@ def test_any_executor_gives_the_same_family(base, tmp_path, kind):
             max_workers=2, mp_context=multiprocessing.get_context('spawn'))
     with executor:
         result = sweep.run_sweep(base, 'revolutions', values, out_dir=tmp_path / kind,
-                                 executor=executor, chains=2, progress=False, plot=False)
-    serial = sweep.run_sweep(base, 'revolutions', values, out_dir=tmp_path / 'serial',
-                             progress=False, plot=False)
+                                 executor=executor, chains=2)
+    serial = sweep.run_sweep(base, 'revolutions', values, out_dir=tmp_path / 'serial')
     assert result.converged and serial.converged
     assert [row['chain'] for row in result.rows] == [0, 0, 1, 1]
     assert [row['warm_started'] for row in result.rows] == [False, True, False, True]
@@ -176,11 +212,10 @@ class LosingExecutor(sweep.InlineExecutor):
 
 def test_lost_task_is_not_recorded_and_a_rerun_solves_it(base, tmp_path):
     lost = sweep.run_sweep(base, 'revolutions', VALUES, out_dir=tmp_path,
-                           executor=LosingExecutor(), progress=False, plot=False)
+                           executor=LosingExecutor())
     assert not lost.converged and 'worker died' in lost.error
     assert [row['revolutions'] for row in lost.rows] == [3.0]
-    again = sweep.run_sweep(base, 'revolutions', VALUES, out_dir=tmp_path, progress=False,
-                            plot=False)
+    again = sweep.run_sweep(base, 'revolutions', VALUES, out_dir=tmp_path)
     assert again.converged and again.solved == 2
 
 
@@ -198,7 +233,9 @@ def test_cli_sweep_writes_the_files_and_exits_0(tmp_path):
 
 
 @pytest.mark.parametrize('args', [['--revolutions', '3:4'], ['--thrust-n', '0.2,-1'],
-                                  ['--revolutions', '3:4:1', '--set', 'problem=x']])
+                                  ['--revolutions', '3:4:1', '--set', 'problem=x'],
+                                  ['--revolutions', '3:4:1', '--certify', '3.5'],
+                                  ['--revolutions', '3:4:1', '--certify', 'first']])
 def test_cli_sweep_rejects_bad_requests(tmp_path, args):
     out = cli.main(['sweep', str(SEED_20), *args, '--out', str(tmp_path)],
                    stdout=sys.stdout, stderr=sys.stderr)
