@@ -32,7 +32,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 import yaml
 
-from . import certificate, solver, spec as spec_module
+from . import certificate, dynamics, solver, spec as spec_module
 
 FORMAT = 'lowthrust-solution'
 """Name of the solution-directory format, written into costates.json."""
@@ -70,7 +70,7 @@ SWITCHING_UNITS = {'s_canonical': '1', 'k_rad': 'rad', 'revolutions': '1',
                    SWITCHING_COLUMN: 'TU/DU', 'throttle': '1'}
 """Columns of switching.csv: s, the regularised variable of the solver (dK/ds =
 sqrt(S^2 + eps_S), s = 0 at departure), K, revolutions, S and the throttle."""
-COSTATE_NAMES = ('l_p', 'l_ex', 'l_ey', 'l_ix', 'l_iy', 'l_LK', 'l_m')
+COSTATE_NAMES = dynamics.COSTATE_NAMES + ('l_m',)
 """Names of the canonical costates, in the order of `Solution.costates`."""
 
 
