@@ -1,5 +1,8 @@
 """
-Command line of lowthrust_core: `python -m lowthrust_core COMMAND ...`.
+Command line of lowthrust_core: `lowthrust COMMAND ...` (`python -m lowthrust_core COMMAND ...`).
+
+`lowthrust` is scripts/lowthrust, which scripts/setup.sh installs as .venv/bin/lowthrust: it
+runs the lowthrust_core of the checkout that holds that .venv, from any folder.
 
 Commands (argparse subcommands; each is one `add_*_command(subparsers)` function in
 `COMMANDS` that sets `handler` on its parser, so `load`, `plot` or `sweep` are added the
@@ -441,10 +444,10 @@ COMMANDS = [add_solve_command, add_sweep_command, add_load_command, add_plot_com
 """Functions that each register one subcommand; append new ones here."""
 
 
-def build_parser():
-    """Return the argument parser with every command of COMMANDS."""
+def build_parser(prog='python -m lowthrust_core'):
+    """Return the argument parser with every command of COMMANDS (`prog` names it in usage)."""
     parser = argparse.ArgumentParser(
-        prog='python -m lowthrust_core',
+        prog=prog,
         description='Optimal many-revolution low-thrust transfers (Petukhov 2019).')
     subparsers = parser.add_subparsers(dest='command', metavar='COMMAND', required=True)
     for add_command in COMMANDS:
@@ -452,9 +455,14 @@ def build_parser():
     return parser
 
 
-def main(argv=None, stdout=None, stderr=None):
-    """Run the command line with argv (default sys.argv[1:]); return the exit status."""
+def main(argv=None, stdout=None, stderr=None, prog='python -m lowthrust_core'):
+    """
+    Run the command line with argv (default sys.argv[1:]); return the exit status.
+
+    `prog` is the command's name in usage messages: scripts/lowthrust, installed as
+    .venv/bin/lowthrust by scripts/setup.sh, calls main(prog='lowthrust').
+    """
     stdout = sys.stdout if stdout is None else stdout
     stderr = sys.stderr if stderr is None else stderr
-    args = build_parser().parse_args(argv)
+    args = build_parser(prog).parse_args(argv)
     return args.handler(args, stdout, stderr)

@@ -1,8 +1,10 @@
-"""The command line: python -m lowthrust_core solve FILE.yaml [--set k=v ...] [--json]."""
+"""The command line: lowthrust (python -m lowthrust_core) solve FILE.yaml [--set k=v] [--json]."""
 
 import io
 import json
+import os
 import pathlib
+import shutil
 import subprocess
 import sys
 
@@ -10,7 +12,7 @@ from lowthrust_core import cli
 import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-SEED_20 = 'config/transfers/seed_om_20rev.yaml'
+SEED_20 = str(ROOT / 'config/transfers/seed_om_20rev.yaml')
 REQUIRED_KEYS = ('name', 'problem', 'converged', 'max_residual', 'revolutions',
                  'time_of_flight_days', 'energy_cost_m2_s3', 'max_acceleration_m_s2',
                  'final_mass_kg', 'propellant_kg', 'wall_time_s')
@@ -57,7 +59,7 @@ def test_bad_set_exits_non_zero_naming_the_field(override, field):
 
 
 def test_missing_file_exits_non_zero():
-    done = run_cli('solve', 'config/transfers/no_such_case.yaml')
+    done = run_cli('solve', str(ROOT / 'config/transfers/no_such_case.yaml'))
     assert done.returncode == cli.EXIT_INVALID
     assert 'no_such_case.yaml' in done.stderr
 
@@ -105,3 +107,48 @@ def test_usage_error_without_command():
     with pytest.raises(SystemExit) as raised:
         cli.build_parser().parse_args([])
     assert raised.value.code == 2
+
+
+def test_installed_command_runs_from_any_folder(tmp_path):
+    """scripts/setup.sh installs .venv/bin/lowthrust; it solves from a folder outside."""
+    command = ROOT / '.venv' / 'bin' / 'lowthrust'
+    assert command.exists(), 'no .venv/bin/lowthrust: run scripts/setup.sh (make setup)'
+    done = subprocess.run([str(command), 'solve', SEED_20, '--json'], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == cli.EXIT_CONVERGED, done.stderr
+    summary = json.loads(done.stdout)
+    assert summary['name'] == 'seed-om-20rev' and summary['converged'] is True
+    assert summary['max_residual'] <= 1e-9
+    usage = subprocess.run([str(command), '--help'], cwd=tmp_path, capture_output=True,
+                           text=True, timeout=60)
+    assert usage.returncode == 0 and usage.stdout.startswith('usage: lowthrust ')
+
+
+def test_installed_command_runs_the_checkout_of_the_venv_it_is_called_through(tmp_path):
+    """Two checkouts sharing one venv (one .venv a symlink): each command runs its own."""
+    checkouts = [tmp_path / 'first', tmp_path / 'second']
+    for checkout in checkouts:
+        package = checkout / 'lowthrust_core'
+        package.mkdir(parents=True)
+        (package / '__init__.py').write_text('')
+        (package / 'cli.py').write_text(
+            'def main(prog):\n    print(prog, __file__)\n    return 0\n')
+    bin_dir = checkouts[0] / '.venv' / 'bin'
+    bin_dir.mkdir(parents=True)
+    os.symlink(sys.executable, bin_dir / 'python')
+    shutil.copy(ROOT / 'scripts' / 'lowthrust', bin_dir / 'lowthrust')
+    os.symlink(checkouts[0] / '.venv', checkouts[1] / '.venv')
+    elsewhere = tmp_path / 'elsewhere'
+    shutil.copytree(checkouts[1] / 'lowthrust_core', elsewhere / 'lowthrust_core')
+    for checkout in checkouts:
+        done = subprocess.run([str(checkout / '.venv' / 'bin' / 'lowthrust')], cwd=elsewhere,
+                              capture_output=True, text=True, timeout=60,
+                              env={**os.environ, 'PYTHONPATH': ''})
+        assert done.returncode == 0, done.stderr
+        prog, path = done.stdout.split()
+        assert prog == 'lowthrust'
+        assert pathlib.Path(path) == checkout / 'lowthrust_core' / 'cli.py'
+    (checkouts[1] / 'lowthrust_core' / 'cli.py').unlink()
+    done = subprocess.run([str(checkouts[1] / '.venv' / 'bin' / 'lowthrust')], cwd=elsewhere,
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2 and f'no lowthrust_core in {checkouts[1]}' in done.stderr
