@@ -1,17 +1,22 @@
-# lowthrust: make setup | test | run | bench (see README.md).
+# lowthrust: make setup | test | test-fast | run | bench (see README.md).
 SHELL := /bin/bash
 PYTHON := .venv/bin/python
 
 export ROS_PYTHON_CHECK_FIELDS := 1
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 
-.PHONY: setup test run bench
+.PHONY: setup test test-fast run bench
 
 setup:
 	@bash scripts/setup.sh
 
 test: setup
 	$(PYTHON) -m pytest test/ -q
+
+# The developer's loop: physics, derivative, spec and style checks; no solve of more than a
+# few seconds (marker slow) and nothing of ROS (marker ros). Markers: test/conftest.py.
+test-fast: setup
+	$(PYTHON) -m pytest test/ -q -m 'not slow and not ros'
 
 # The main job: build with colcon into out/ws, start the node as `ros2 run` would (executable
 # and installed params file through the ament index), request the default transfer, print the

@@ -13,6 +13,9 @@ import lowthrust_core as lc
 from lowthrust_core.power_limited import PowerLimitedProblem
 import numpy as np
 from numpy.testing import assert_allclose
+import pytest
+
+pytestmark = pytest.mark.slow  # the benchmark's baseline
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 

@@ -23,6 +23,7 @@ def run_cli(*args):
                           capture_output=True, text=True, timeout=300)
 
 
+@pytest.mark.slow
 def test_solve_json_prints_one_object_and_exits_0():
     done = run_cli('solve', SEED_20, '--json')
     assert done.returncode == 0, done.stderr
@@ -42,6 +43,12 @@ def test_solve_json_prints_one_object_and_exits_0():
     assert abs(summary['final_mass_kg'] + summary['propellant_kg'] - 1000.0) < 1e-9
 
 
+def run_in_process(*args):
+    stdout, stderr = io.StringIO(), io.StringIO()
+    status = cli.main(list(args), stdout=stdout, stderr=stderr)
+    return status, stdout.getvalue(), stderr.getvalue()
+
+
 @pytest.mark.parametrize('override, field', [
     ('revolutions=-2', 'revolutions'),
     ('initial_orbit.apogee_altitude_km=100', 'initial_orbit.apogee_altitude_km'),
@@ -50,24 +57,18 @@ def test_solve_json_prints_one_object_and_exits_0():
     ('solver.no_such_setting=1', 'solver.no_such_setting'),
 ])
 def test_bad_set_exits_non_zero_naming_the_field(override, field):
-    done = run_cli('solve', SEED_20, '--json', '--set', override)
-    assert done.returncode == cli.EXIT_INVALID
-    assert done.stdout == ''
-    lines = done.stderr.strip().splitlines()
+    status, out, err = run_in_process('solve', SEED_20, '--json', '--set', override)
+    assert status == cli.EXIT_INVALID
+    assert out == ''
+    lines = err.strip().splitlines()
     assert len(lines) == 1
     assert field in lines[0]
 
 
 def test_missing_file_exits_non_zero():
-    done = run_cli('solve', str(ROOT / 'config/transfers/no_such_case.yaml'))
-    assert done.returncode == cli.EXIT_INVALID
-    assert 'no_such_case.yaml' in done.stderr
-
-
-def run_in_process(*args):
-    stdout, stderr = io.StringIO(), io.StringIO()
-    status = cli.main(list(args), stdout=stdout, stderr=stderr)
-    return status, stdout.getvalue(), stderr.getvalue()
+    status, _, err = run_in_process('solve', str(ROOT / 'config/transfers/no_such_case.yaml'))
+    assert status == cli.EXIT_INVALID
+    assert 'no_such_case.yaml' in err
 
 
 def test_not_converged_exits_1_with_a_one_line_reason():
@@ -109,6 +110,7 @@ def test_usage_error_without_command():
     assert raised.value.code == 2
 
 
+@pytest.mark.slow
 def test_installed_command_runs_from_any_folder(tmp_path):
     """scripts/setup.sh installs .venv/bin/lowthrust; it solves from a folder outside."""
     command = ROOT / '.venv' / 'bin' / 'lowthrust'

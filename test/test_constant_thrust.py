@@ -10,6 +10,7 @@ tolerance and of eps_S, clean failures.
 """
 
 import math
+import pathlib
 
 import lowthrust_core as lc
 from lowthrust_core import integrators, spec as spec_module
@@ -19,7 +20,8 @@ import numpy as np
 from numpy.testing import assert_allclose
 import pytest
 
-SEED_C = 'config/transfers/seed_ot_20rev.yaml'
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+SEED_C = ROOT / 'config/transfers/seed_ot_20rev.yaml'
 
 
 def hamiltonian_numpy(x, m, lam, l_m, k, throttle, thrust, c, sigma, weight):
@@ -142,6 +144,7 @@ def test_shooting_jacobian_matches_central_differences(seed_spec, problem_name, 
     assert_allclose(problem.terminal(z, tau), y, rtol=1e-12, atol=1e-14)
 
 
+@pytest.mark.slow
 def test_case_c_converges_bang_bang(seed_solution):
     assert seed_solution.converged, seed_solution.message
     assert seed_solution.max_residual <= 1e-9
@@ -154,6 +157,7 @@ def test_case_c_converges_bang_bang(seed_solution):
         assert summary[key] is not None
 
 
+@pytest.mark.slow
 def test_case_c_certificate_flies_the_bang_bang_control_to_geo(seed_solution):
     cert = seed_solution.certificate
     assert cert['max_element_error'] <= 1e-5
@@ -161,6 +165,7 @@ def test_case_c_certificate_flies_the_bang_bang_control_to_geo(seed_solution):
     assert abs(cert['final_mass_kg'] - final_mass) <= 0.01
 
 
+@pytest.mark.slow
 def test_case_c_propellant_is_thrust_over_c_times_thrusting_time(seed_spec, seed_solution):
     """The mass equation closes on the thrust arcs: m0 - mf = T/c sum(arc durations)."""
     summary = seed_solution.summary()
@@ -171,6 +176,7 @@ def test_case_c_propellant_is_thrust_over_c_times_thrusting_time(seed_spec, seed
     assert_allclose(summary['propellant_kg'], expected, rtol=1e-6)
 
 
+@pytest.mark.slow
 def test_min_time_thrusts_throughout_and_uses_more_propellant(seed_spec, seed_solution):
     spec = spec_module.parse({**seed_spec.as_dict(), 'problem': 'min_time'})
     solution = lc.solve(spec)
@@ -188,6 +194,7 @@ def test_min_time_thrusts_throughout_and_uses_more_propellant(seed_spec, seed_so
     assert seed_solution.profile(5.0).time_s[-1] > profile.time_s[-1]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('settings', [{'integrator_tolerance': 1e-12}, {'eps_s': 1e-12}])
 def test_final_mass_is_numerically_settled(seed_spec, seed_solution, settings):
     """Warm-started from the reference solution on other numerics: same mass to 1e-4 kg."""
@@ -212,6 +219,7 @@ def test_thrust_too_low_fails_cleanly_within_budget(seed_spec):
     assert solution.summary()['converged'] is False
 
 
+@pytest.mark.slow
 def test_time_budget_stops_a_hard_solve_on_time(seed_spec):
     spec = spec_module.parse({**seed_spec.as_dict(),
                               'spacecraft': {'mass_kg': 1000.0, 'thrust_n': 0.5,

@@ -7,6 +7,7 @@ numbers do not depend on the integrator tolerance or on the continuation step.
 """
 
 import math
+import pathlib
 
 import lowthrust_core as lc
 from lowthrust_core import certificate, spec as spec_module
@@ -16,7 +17,8 @@ from numpy.testing import assert_allclose
 import pytest
 from scipy.integrate import simpson
 
-SEED_20 = 'config/transfers/seed_om_20rev.yaml'
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+SEED_20 = ROOT / 'config/transfers/seed_om_20rev.yaml'
 
 
 @pytest.fixture(scope='module')

@@ -21,6 +21,8 @@ from numpy.testing import assert_allclose
 import pytest
 from rclpy.parameter import Parameter
 
+pytestmark = pytest.mark.ros  # needs the ROS 2 wheels (rclpy, messages)
+
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PARAMS_FILE = os.path.join(REPO, 'config', 'optimiser.yaml')
 SEED = os.path.join(REPO, 'config', 'transfers', 'seed_om_20rev.yaml')

@@ -26,6 +26,8 @@ from rcl_interfaces.msg import ParameterType
 from ros_fixtures import optimiser_process, ros_install  # noqa: F401 (fixture)
 from trajectory_msgs.msg import JointTrajectory
 
+pytestmark = pytest.mark.ros  # a colcon build and a running node
+
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 RADIUS_M = 6371.0e3
 SOLVER = {f'solver.{key}': SOLVER_DEFAULTS[key]

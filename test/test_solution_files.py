@@ -60,6 +60,7 @@ def ot_saved(ot_solution, tmp_path_factory):
     return storage.load(storage.save(ot_solution, tmp_path_factory.mktemp('ot')))
 
 
+@pytest.mark.slow
 def test_profile_header_names_every_column_with_its_unit(om_saved, ot_saved):
     header = (om_saved.directory / 'profile.csv').read_text().splitlines()[0].split(',')
     assert header == list(storage.PROFILE_UNITS)
@@ -72,9 +73,10 @@ def test_profile_header_names_every_column_with_its_unit(om_saved, ot_saved):
     assert ot_header == list(storage.PROFILE_UNITS) + [storage.SWITCHING_COLUMN]
 
 
-@pytest.mark.parametrize('which', ['om', 'ot'])
-def test_profile_values_read_back_exactly(which, om_solution, ot_solution, om_saved, ot_saved):
-    solution, saved = (om_solution, om_saved) if which == 'om' else (ot_solution, ot_saved)
+@pytest.mark.parametrize('which', ['om', pytest.param('ot', marks=pytest.mark.slow)])
+def test_profile_values_read_back_exactly(which, request):
+    solution = request.getfixturevalue(f'{which}_solution')
+    saved = request.getfixturevalue(f'{which}_saved')
     written = storage.profile_columns(solution)
     assert list(saved.profile.columns) == list(written)
     for name, values in written.items():
@@ -118,6 +120,7 @@ def test_summary_spec_and_costates_round_trip(om_solution, om_saved):
     assert restart['canonical_units']['length_m'] == om_solution.spec.units.length_m
 
 
+@pytest.mark.slow
 def test_switching_file_is_uniform_in_s_and_matches_the_throttle(ot_solution, ot_saved):
     table = ot_saved.switching
     assert table is not None
@@ -141,6 +144,7 @@ def test_om_profile_control_reaches_the_target_as_well_as_the_solver(om_solution
     assert csv_flown.final_time_s == pytest.approx(solver_flown.final_time_s, rel=1e-14)
 
 
+@pytest.mark.slow
 def test_ot_profile_thrust_arcs_are_the_solver_switches(ot_solution, ot_saved):
     exact = np.array(ot_solution.trajectory.thrust_arcs())
     from_csv = np.array(storage.profile_thrust_arcs(ot_saved.profile))
@@ -148,6 +152,7 @@ def test_ot_profile_thrust_arcs_are_the_solver_switches(ot_solution, ot_saved):
     assert_allclose(from_csv, exact, atol=1e-6)
 
 
+@pytest.mark.slow
 def test_ot_profile_control_reaches_the_target_as_well_as_the_solver(ot_solution, ot_saved):
     solver_flown = ot_solution.certificate
     csv_flown = storage.certify_profile(ot_saved)
@@ -171,10 +176,10 @@ def newton_steps(monkeypatch):
     return steps
 
 
-@pytest.mark.parametrize('which', ['om', 'ot'])
-def test_warm_start_from_saved_files_takes_at_most_3_newton_steps(
-        which, om_saved, ot_saved, newton_steps):
-    saved = om_saved if which == 'om' else ot_saved
+@pytest.mark.parametrize('which', ['om', pytest.param('ot', marks=pytest.mark.slow)])
+def test_warm_start_from_saved_files_takes_at_most_3_newton_steps(which, request):
+    saved = request.getfixturevalue(f'{which}_saved')
+    newton_steps = request.getfixturevalue('newton_steps')
     solution = saved.solve()
     assert solution.converged, solution.message
     assert sum(newton_steps) <= 3, newton_steps
@@ -221,6 +226,7 @@ def test_load_names_the_missing_file(om_saved, tmp_path):
     assert error.value.path.endswith('costates.json')
 
 
+@pytest.mark.slow
 def test_figures_are_written_headless(om_saved, ot_saved, tmp_path):
     from matplotlib import image
     om_files = plots.plot_saved(om_saved, tmp_path / 'om')
@@ -246,12 +252,13 @@ def run_cli(*args):
 @pytest.fixture(scope='module')
 def cli_directory(tmp_path_factory):
     directory = tmp_path_factory.mktemp('cli') / 'om3'
-    done = run_cli('solve', OM_CASE[0], '--set', OM_CASE[1][0], '--save', str(directory),
-                   '--plots', '--json')
+    done = run_cli('solve', str(ROOT / OM_CASE[0]), '--set', OM_CASE[1][0], '--save',
+                   str(directory), '--plots', '--json')
     assert done.returncode == cli.EXIT_CONVERGED, done.stderr
     return directory, json.loads(done.stdout)
 
 
+@pytest.mark.slow
 def test_cli_solve_save_plots_writes_files_and_keeps_stdout_json(cli_directory):
     directory, summary = cli_directory
     names = {path.name for path in directory.iterdir()}
@@ -261,6 +268,7 @@ def test_cli_solve_save_plots_writes_files_and_keeps_stdout_json(cli_directory):
     assert json.loads((directory / 'summary.json').read_text()) == summary
 
 
+@pytest.mark.slow
 def test_cli_load_prints_the_saved_summary(cli_directory):
     directory, summary = cli_directory
     done = run_cli('load', str(directory), '--json')
@@ -273,6 +281,7 @@ def test_cli_load_prints_the_saved_summary(cli_directory):
     assert 'profile.csv flown' in done.stdout
 
 
+@pytest.mark.slow
 def test_cli_plot_writes_the_figures(cli_directory):
     directory, _ = cli_directory
     for path in directory.glob('*.png'):
@@ -285,6 +294,7 @@ def test_cli_plot_writes_the_figures(cli_directory):
     assert all(path.stat().st_size > 10000 for path in printed)
 
 
+@pytest.mark.slow
 def test_cli_warm_start_and_bad_directories(cli_directory, tmp_path):
     directory, _ = cli_directory
     done = run_cli('solve', str(directory / 'spec.yaml'), '--warm-start', str(directory),

@@ -179,7 +179,7 @@ def test_resume_skips_members_already_done(base, tmp_path, monkeypatch):
     assert len(read_csv(other.csv_path)) == 4
 
 
-@pytest.mark.parametrize('kind', ['threads', 'processes'])
+@pytest.mark.parametrize('kind', ['threads', pytest.param('processes', marks=pytest.mark.slow)])
 def test_any_executor_gives_the_same_family(base, tmp_path, kind):
     values = [3.0, 3.5, 4.0, 4.5]
     if kind == 'threads':
@@ -219,6 +219,7 @@ def test_lost_task_is_not_recorded_and_a_rerun_solves_it(base, tmp_path):
     assert again.converged and again.solved == 2
 
 
+@pytest.mark.slow
 def test_cli_sweep_writes_the_files_and_exits_0(tmp_path):
     done = subprocess.run([sys.executable, '-m', 'lowthrust_core', 'sweep', str(SEED_20),
                            '--revolutions', '3:4:0.5', '--out', str(tmp_path)], cwd=ROOT,
