@@ -17,6 +17,8 @@ setup(
         ('share/' + PACKAGE + '/config/transfers', glob('config/transfers/*.yaml')),
     ],
     install_requires=['setuptools'],
+    # Sweeps on a Dask cluster (docs/sweeps.md); pinned in requirements.txt.
+    extras_require={'dask': ['dask>=2026.8.0', 'distributed>=2026.8.0']},
     zip_safe=True,
     maintainer='lowthrust developers',
     maintainer_email='dev@lowthrust.invalid',
