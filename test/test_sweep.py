@@ -150,6 +150,19 @@ def test_certify_asks_the_solver_for_the_final_and_the_requested_members(base, t
         sweep.run_sweep(base, 'revolutions', values, out_dir=tmp_path, certify=[3.7])
 
 
+@pytest.mark.slow
+def test_constant_thrust_members_record_their_certificates(tmp_path):
+    """Fuel-optimal members: the solver's certificate of each one lands in its row."""
+    spec = lc.load(ROOT / 'config/transfers/seed_ot_20rev.yaml', ['spacecraft.thrust_n=4.0'])
+    result = sweep.run_sweep(spec, 'revolutions', [5.0, 5.5], out_dir=tmp_path)
+    assert result.converged, [row['message'] for row in result.failed]
+    assert result.rows[1]['warm_started']
+    for row in result.rows:
+        assert row['certified'] and row['thrust_arcs'] > 1
+        assert row['certificate_element_error'] <= 1e-5
+        assert abs(row['certificate_longitude_error_rad']) <= 1e-4
+
+
 def test_invalid_member_is_recorded_and_the_chain_goes_on(base, tmp_path):
     result = sweep.run_sweep(base, 'thrust_n', [0.29, -1.0, 0.35], out_dir=tmp_path)
     assert [row['status'] for row in result.rows] == ['converged', 'invalid', 'converged']
