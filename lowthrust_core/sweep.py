@@ -326,19 +326,7 @@ def run_sweep(spec, parameter, values, out_dir='.', executor=None, workers=1, ch
     key = PARAMETERS[parameter][0]
     base = spec.as_dict() if isinstance(spec, spec_module.TransferSpec) else copy.deepcopy(spec)
     spec_module.parse(base)
-    certified = None
-    if certify is not None:
-        certified = {float(v) for v in certify} | {float(values[-1])}
-        strangers = sorted(certified - {float(v) for v in values})
-        if strangers:
-            raise SweepError(f'certify: {", ".join(f"{v:g}" for v in strangers)} not among '
-                             f'the members')
-    members = []
-    for index, value in enumerate(values):
-        data = member_dict(base, key, value)
-        members.append({'index': index, 'value': float(value), 'spec': data,
-                        'spec_hash': spec_hash(data),
-                        'certify': certified is None or float(value) in certified})
+    members = _members(base, key, values, certify)
     family = _Family(key, parameter, family_hash(base, key),
                      SweepFiles(out_dir, stem or f'{base.get("name", "transfer")}_sweep_'
                                 f'{parameter}', parameter),
@@ -375,6 +363,26 @@ def run_sweep(spec, parameter, values, out_dir='.', executor=None, workers=1, ch
     result.rows = [row for row in rows if row['spec_hash'] in position]
     result.wall_time_s = time.perf_counter() - started
     return result
+
+
+def _members(base, key, values, certify):
+    """List the requested members: index, value, specification dict, spec_hash, certify."""
+    if not values:
+        raise SweepError('no members to solve')
+    certified = None
+    if certify is not None:
+        certified = {float(v) for v in certify} | {float(values[-1])}
+        strangers = sorted(certified - {float(v) for v in values})
+        if strangers:
+            raise SweepError(f'certify: {", ".join(f"{v:g}" for v in strangers)} not among '
+                             f'the members')
+    members = []
+    for index, value in enumerate(values):
+        data = member_dict(base, key, value)
+        members.append({'index': index, 'value': float(value), 'spec': data,
+                        'spec_hash': spec_hash(data),
+                        'certify': certified is None or float(value) in certified})
+    return members
 
 
 @dataclasses.dataclass
