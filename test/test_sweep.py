@@ -118,6 +118,11 @@ def test_failed_member_leaves_the_others_and_the_csv(base, tmp_path, monkeypatch
     rows = read_csv(result.csv_path)
     assert [r['converged'] for r in rows] == ['True', 'False', 'True']
     assert [len(r) for r in rows] == [len(sweep_files.csv_columns('revolutions'))] * 3
+    assert plots.plot_sweep(result.csv_path).stat().st_size > 0  # the failed one as a line
+    other = tmp_path / 'other.csv'
+    other.write_text('revolutions,final_mass_kg\n3.0,900.0\n')
+    with pytest.raises(sweep.SweepError, match='not a sweep CSV'):
+        plots.plot_sweep(other)
 
 
 def test_certify_asks_the_solver_for_the_final_and_the_requested_members(base, tmp_path,
