@@ -12,8 +12,9 @@ same way):
           [--save DIR [--plots]] [--warm-start DIR]
     load DIR [--json] [--certify]
     plot DIR
-    sweep FILE.yaml --revolutions|--thrust-n|--isp-s START:STOP:STEP [--set ...] [--out DIR]
-          [--workers N] [--chains M] [--certify all|final|V1,...] [--retry-failed] [--quiet]
+    sweep FILE.yaml --revolutions|--thrust-n|--isp-s|--time-of-flight-days START:STOP:STEP
+          [--set ...] [--out DIR] [--workers N] [--chains M] [--certify all|final|V1,...]
+          [--retry-failed] [--quiet]
 
 `solve` reads a transfer specification (the YAML schema of `spec`), applies the overrides,
 solves it and prints the summary: with `--json` exactly one JSON object on stdout (the keys
@@ -311,7 +312,9 @@ def add_sweep_command(subparsers):
     swept = parser.add_mutually_exclusive_group(required=True)
     for name, flag, what in (('revolutions', '--revolutions', 'revolutions'),
                              ('thrust_n', '--thrust-n', 'spacecraft.thrust_n [N]'),
-                             ('isp_s', '--isp-s', 'spacecraft.isp_s [s]')):
+                             ('isp_s', '--isp-s', 'spacecraft.isp_s [s]'),
+                             ('time_of_flight_days', '--time-of-flight-days',
+                              'time_of_flight_days (a fixed flight time)')):
         swept.add_argument(flag, dest=name, metavar='START:STOP:STEP',
                            help=f'sweep {what}; STOP included when on the grid; or V1,V2,...')
     parser.add_argument('--set', dest='overrides', action='append', default=[],

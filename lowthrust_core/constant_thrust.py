@@ -532,7 +532,7 @@ class ConstantThrust(contract.Problem):
         solution = run.solution(result.converged, result.status, run.message(result, label),
                                 result.max_residual, result.tau, costates,
                                 ConstantThrustTrajectory(problem, costates), finish=False)
-        if solution.converged:
+        if solution.converged and run.certify:
             started = time.perf_counter()
             solution.certificate = certificate.certify_solution(solution).as_dict()
             run.stats['certificate_time_s'] = time.perf_counter() - started

@@ -43,8 +43,9 @@ class Run:
     Solution with `solution`.
     """
 
-    def __init__(self, spec, progress, cancel):
+    def __init__(self, spec, progress, cancel, certify=True):
         self.spec = spec
+        self.certify = certify
         tolerance = spec.solver['integrator_tolerance']
         self.polish = tolerance < CONTINUATION_TOLERANCE
         self.coarse = (spec.with_solver(integrator_tolerance=CONTINUATION_TOLERANCE)
@@ -140,7 +141,7 @@ def _wrap_progress(progress):
     return progress
 
 
-def solve(spec, progress=None, cancel=None, initial_costates=None):
+def solve(spec, progress=None, cancel=None, initial_costates=None, certify=True):
     """
     Solve the transfer `spec` with the problem `problems.REGISTRY[spec.problem]`.
 
@@ -153,7 +154,9 @@ def solve(spec, progress=None, cancel=None, initial_costates=None):
         stage, 7 (with l_m) are corrected by Newton directly on the final constant-thrust
         problem. Without them: zero costates (the Kepler orbit) for the power-limited
         problem, and its solution for the others.
+    :param certify: fly a converged constant-thrust solution's control again
+        (`certificate.certify_solution`, in `Solution.certificate`); False skips it.
     :return: A Solution; check `converged`, `status` and `message`.
     """
     problem = problems.get(spec.problem)(spec)
-    return problem.solve(Run(spec, progress, cancel), initial_costates)
+    return problem.solve(Run(spec, progress, cancel, certify), initial_costates)

@@ -2,7 +2,8 @@
 Trade studies: a family of transfers along one parameter, by natural-parameter continuation.
 
 A sweep solves the members of a family (one specification, one swept key: `revolutions`,
-`spacecraft.thrust_n` or `spacecraft.isp_s`) in order along the parameter; each converged
+`spacecraft.thrust_n`, `spacecraft.isp_s` or `time_of_flight_days`, the trade of propellant
+against a fixed flight time) in order along the parameter; each converged
 member's costates warm-start its neighbour (`solver.solve(..., initial_costates=...)`).
 
 Step halving: when a member fails from its neighbour's costates, the step between the last
@@ -47,6 +48,7 @@ PARAMETERS = {
     'revolutions': ('revolutions', 'revolutions'),
     'thrust_n': ('spacecraft.thrust_n', 'thrust [N]'),
     'isp_s': ('spacecraft.isp_s', 'specific impulse [s]'),
+    'time_of_flight_days': ('time_of_flight_days', 'fixed flight time [days]'),
 }
 """Swept parameters: name (the CSV column) -> (dotted key of the specification, axis label)."""
 
@@ -136,9 +138,7 @@ def split_chains(items, count):
 
 def _solve(spec, costates, certify):
     """Solve one point with solver.solve; without the certificate unless `certify`."""
-    if certify:
-        return solver.solve(spec, initial_costates=costates)
-    return solver.solve(spec, initial_costates=costates, certify=False)
+    return solver.solve(spec, initial_costates=costates, certify=certify)
 
 
 def _attempt(data, key, value, costates, certify):
@@ -300,7 +300,7 @@ def run_sweep(spec, parameter, values, out_dir='.', executor=None, workers=1, ch
     Solve a family of transfers along one parameter; write the CSV and the costates.
 
     :param spec: the base TransferSpec (or a specification dict in the YAML schema).
-    :param parameter: 'revolutions', 'thrust_n' or 'isp_s'.
+    :param parameter: 'revolutions', 'thrust_n', 'isp_s' or 'time_of_flight_days'.
     :param values: the members' parameter values, in sweep order (see `parse_range`).
     :param out_dir: output folder (created).
     :param executor: any concurrent.futures.Executor (e.g. a Dask client's get_executor());

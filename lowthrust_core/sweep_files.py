@@ -41,8 +41,8 @@ class SweepError(ValueError):
 
 
 def csv_columns(parameter):
-    """Return the CSV header of a sweep over `parameter` (its column name)."""
-    return (parameter,) + RESULT_COLUMNS
+    """Return the CSV header of a sweep over `parameter` (its column name, given once)."""
+    return (parameter,) + tuple(column for column in RESULT_COLUMNS if column != parameter)
 
 
 def _cell(value):
@@ -95,8 +95,8 @@ def member_row(parameter, outcome, spec_digest, family_digest):
     """
     summary = outcome['summary'] or {}
     certificate = summary.get('certificate') or {}
-    return {
-        parameter: outcome['value'], 'converged': outcome['converged'],
+    row = {
+        'converged': outcome['converged'],
         'final_mass_kg': summary.get('final_mass_kg'),
         'propellant_kg': summary.get('propellant_kg'),
         'time_of_flight_days': summary.get('time_of_flight_days'),
@@ -112,6 +112,8 @@ def member_row(parameter, outcome, spec_digest, family_digest):
         'chain': outcome['chain'], 'worker': outcome['worker'], 'spec_hash': spec_digest,
         'family_hash': family_digest,
     }
+    row[parameter] = outcome['value']  # the requested value (a fixed time: the one flown)
+    return {column: row[column] for column in csv_columns(parameter)}
 
 
 class SweepFiles:

@@ -260,3 +260,32 @@ def test_cli_sweep_rejects_bad_requests(tmp_path, args):
                    stdout=sys.stdout, stderr=sys.stderr)
     assert out == cli.EXIT_INVALID
     assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.slow
+def test_certify_final_skips_the_certificates_of_the_others(tmp_path):
+    spec = lc.load(ROOT / 'config/transfers/seed_ot_20rev.yaml', ['spacecraft.thrust_n=4.0'])
+    result = sweep.run_sweep(spec, 'revolutions', [5.0, 5.5], out_dir=tmp_path, certify=[])
+    assert result.converged, [row['message'] for row in result.failed]
+    assert [row['certified'] for row in result.rows] == [False, True]
+    assert result.rows[0]['certificate_element_error'] is None
+    assert result.rows[1]['certificate_element_error'] <= 1e-5
+
+
+def test_time_of_flight_sweep_peaks_at_the_free_time_optimum(tmp_path):
+    """
+    A time_of_flight_days sweep over a fixed range: the mass peaks at the free-time optimum.
+
+    With K as the variable the free flight time is optimal by itself (Petukhov 2019): fixing
+    it 1 % shorter or longer over the same range can only cost more.
+    """
+    spec = lc.load(ROOT / 'config/transfers/seed_om_20rev.yaml', ['revolutions=3'])
+    base = lc.solve(spec).summary()['time_of_flight_days']
+    days = [round(base * f, 6) for f in (0.99, 1.0, 1.01)]
+    result = sweep.run_sweep(spec, 'time_of_flight_days', days, out_dir=tmp_path)
+    assert result.converged, [row['message'] for row in result.failed]
+    rows = sorted(result.rows, key=lambda row: row['time_of_flight_days'])
+    assert [row['time_of_flight_days'] for row in rows] == days
+    masses = [row['final_mass_kg'] for row in rows]  # 1/m_f = 1/m0 + J1/P
+    assert masses[0] < masses[1] > masses[2]
+    assert rows[1]['warm_started'] and rows[2]['warm_started']
