@@ -135,9 +135,14 @@ class InterruptFlag:
         return self.raised
 
 
+MAX_REASON_CHARS = 400
+"""Longest reason printed on stderr (a huge value in a request is cut, the field is kept)."""
+
+
 def one_line(text):
-    """Collapse a message to one line for stderr."""
-    return ' '.join(str(text).split())
+    """Collapse a message to one line for stderr, at most MAX_REASON_CHARS characters."""
+    text = ' '.join(str(text).split())
+    return text if len(text) <= MAX_REASON_CHARS else text[:MAX_REASON_CHARS] + ' ...'
 
 
 def run_solve(args, stdout, stderr):

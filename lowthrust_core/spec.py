@@ -168,7 +168,11 @@ class TransferSpec:
 def _number(value, name, low=None, high=None, low_open=False, high_open=False):
     if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
         raise SpecError(name, f'must be a number, got {value!r}')
-    value = float(value)
+    try:
+        value = float(value)
+    except OverflowError:  # an integer beyond the range of a float
+        raise SpecError(name, f'must be finite, got an integer of {len(str(value))} '
+                              'digits') from None
     if not math.isfinite(value):
         raise SpecError(name, f'must be finite, got {value!r}')
     if low is not None and (value < low or (low_open and value == low)):
@@ -333,18 +337,68 @@ def read_yaml(text_or_stream):
     return yaml.load(text_or_stream, Loader=_YamlLoader)
 
 
+MAX_FILE_BYTES = 1 << 20
+"""Largest specification file read [bytes]; a transfer needs well under a kilobyte."""
+
+
+def read_document(text, field_name=''):
+    """
+    Parse one YAML document of a specification, every failure a SpecError.
+
+    :param text: the YAML text.
+    :param field_name: the field of the SpecError ('' for a whole file).
+    :raise SpecError: when the text is not YAML, nests too deeply, or holds a value PyYAML
+        cannot build (an impossible date, an integer of thousands of digits).
+    """
+    try:
+        return read_yaml(text)
+    except yaml.YAMLError as error:
+        reason = f'not valid YAML: {error}'
+    except RecursionError:
+        reason = 'YAML nested too deeply'
+    except (ValueError, OverflowError) as error:  # raised by PyYAML's value constructors
+        reason = f'not valid YAML: {error}'
+    raise SpecError(field_name, reason)
+
+
+def read_file(path):
+    """
+    Read a specification file as YAML (without validating it).
+
+    :raise SpecError: (field '': the file as a whole) when the file is larger than
+        MAX_FILE_BYTES, is not UTF-8 text or is not YAML.
+    :raise OSError: when the file cannot be opened or read.
+    """
+    with open(path, 'rb') as stream:
+        raw = stream.read(MAX_FILE_BYTES + 1)
+    if len(raw) > MAX_FILE_BYTES:
+        raise SpecError('', f'larger than {MAX_FILE_BYTES} bytes (not a transfer '
+                            'specification?)')
+    try:
+        text = raw.decode('utf-8')
+    except UnicodeDecodeError as error:
+        raise SpecError('', f'not UTF-8 text (byte 0x{raw[error.start]:02x} at offset '
+                            f'{error.start})') from None
+    return read_document(text)
+
+
 def load(path, overrides=()):
-    """Read a YAML specification file, apply 'key.path=value' overrides, validate it."""
-    with open(path, encoding='utf-8') as stream:
-        try:
-            data = read_yaml(stream)
-        except yaml.YAMLError as error:
-            raise SpecError('', f'{path} is not valid YAML: {error}') from None
+    """
+    Read a YAML specification file, apply 'key.path=value' overrides, validate it.
+
+    :raise SpecError: on any invalid content: `field` names the key at fault, or is '' for
+        the file as a whole (see `read_file`).
+    :raise OSError: when the file cannot be opened or read.
+    """
+    data = read_file(path)
     if data is None:
         data = {}
+    if overrides:
+        _section(data, '', TOP_KEYS)
     for override in overrides:
         key, sep, text = override.partition('=')
-        if not sep or not key:
+        key = key.strip()
+        if not sep or not key or '' in key.split('.'):
             raise SpecError(override, 'an override is written key.path=value')
-        set_path(data, key.strip(), read_yaml(text))
+        set_path(data, key, read_document(text, key))
     return parse(data)

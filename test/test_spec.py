@@ -174,3 +174,32 @@ def test_invalid_yaml_is_a_spec_error(tmp_path):
     path.write_text('name: [unclosed\n', encoding='utf-8')
     with pytest.raises(SpecError):
         spec_module.load(path)
+
+
+@pytest.mark.parametrize('content, reason', [
+    (b'\xff\xfe\x00binary', 'not UTF-8 text (byte 0xff at offset 0)'),
+    (b'name: caf\xc3', 'not UTF-8 text (byte 0xc3 at offset 9)'),
+    (b'[' * 5000, 'YAML nested too deeply'),
+    (b'revolutions: 2001-02-30', 'not valid YAML: day is out of range for month'),
+    (b'a' * (spec_module.MAX_FILE_BYTES + 1), 'larger than'),
+])
+def test_unreadable_file_is_a_spec_error_of_the_whole_file(tmp_path, content, reason):
+    path = tmp_path / 'transfer.yaml'
+    path.write_bytes(content)
+    with pytest.raises(SpecError) as raised:
+        spec_module.load(path)
+    assert raised.value.field == ''
+    assert raised.value.reason.startswith(reason)
+
+
+@pytest.mark.parametrize('override, field', [
+    ('revolutions=[', 'revolutions'),
+    ('revolutions=' + '9' * 400, 'revolutions'),
+    ('initial_orbit..raan_deg=1', 'initial_orbit..raan_deg=1'),
+])
+def test_unreadable_override_names_its_key(tmp_path, override, field):
+    path = tmp_path / 'seed.yaml'
+    spec_module.yaml.safe_dump(SEED, path.open('w', encoding='utf-8'))
+    with pytest.raises(SpecError) as raised:
+        spec_module.load(path, [override])
+    assert raised.value.field == field
