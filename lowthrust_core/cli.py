@@ -35,12 +35,11 @@ Both exit 0, or 2 when DIR is not a readable solution directory (3 when it canno
 
 import argparse
 import json
-import math
 import signal
 import sys
 import time
 
-from . import solver, spec as spec_module, storage
+from . import replay, solver, spec as spec_module, storage
 
 EXIT_CONVERGED = 0
 EXIT_NOT_CONVERGED = 1
@@ -67,17 +66,6 @@ SUMMARY_ROWS = (
     ('wall_time_s', 'wall time [s]', '{:.2f}'),
 )
 """Rows of the human-readable summary: (summary key, label, format)."""
-
-
-def json_safe(value):
-    """Return value with non-finite floats replaced by None, recursively (strict JSON)."""
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, dict):
-        return {key: json_safe(item) for key, item in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [json_safe(item) for item in value]
-    return value
 
 
 def format_summary(summary):
@@ -174,7 +162,7 @@ def run_solve(args, stdout, stderr):
         with InterruptFlag() as interrupted:
             solution = solver.solve(spec, progress=progress, cancel=interrupted,
                                     initial_costates=warm)
-            summary = json_safe(solution.summary())
+            summary = storage.json_ready(solution.summary())
     except KeyboardInterrupt:
         print('error: interrupted', file=stderr)
         return EXIT_INTERRUPTED
@@ -358,11 +346,11 @@ def run_load(args, stdout, stderr):
     summary = dict(saved.summary)
     flown = None
     if args.certify:
-        flown = storage.certify_profile(saved).as_dict()
+        flown = replay.certify_profile(saved).as_dict()
     if args.json:
         if flown is not None:
             summary['profile_certificate'] = flown
-        print(json.dumps(json_safe(summary), allow_nan=False), file=stdout)
+        print(json.dumps(storage.json_ready(summary), allow_nan=False), file=stdout)
         return EXIT_CONVERGED
     print(format_summary(summary), file=stdout)
     profile = saved.profile

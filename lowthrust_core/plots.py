@@ -19,9 +19,7 @@ and needs no display; every file is written to a temporary name and renamed into
 """
 
 import math
-import os
 import pathlib
-import tempfile
 
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
@@ -29,7 +27,7 @@ from matplotlib.patches import Circle
 from matplotlib.ticker import StrMethodFormatter
 import numpy as np
 
-from . import elements, storage
+from . import atomic, elements, storage
 
 DPI = 110
 """Resolution of the PNG files [dots per inch]; figures are 10-13 inches wide."""
@@ -105,19 +103,9 @@ def break_wraps(angle_deg, jump_deg=180.0):
 
 
 def _write_png(figure, path):
-    path = pathlib.Path(path)
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f'.{path.stem}.',
-                                         suffix='.png')
-    os.close(handle)
-    try:
-        figure.savefig(temporary, format='png', dpi=DPI)
-        os.chmod(temporary, storage.FILE_MODE)
-        os.replace(temporary, path)
-    except BaseException:
-        if os.path.exists(temporary):
-            os.unlink(temporary)
-        raise
-    return path
+    with atomic.open_atomic(path, 'wb') as stream:
+        figure.savefig(stream, format='png', dpi=DPI)
+    return pathlib.Path(path)
 
 
 def pitch_for_display(pitch_deg):

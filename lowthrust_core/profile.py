@@ -26,8 +26,21 @@ COLUMNS = {
 """Scalar columns of a profile and their units."""
 
 
+class Columns:
+    """Arrays over samples by name: `obj.time_s` is `obj.columns['time_s']`; len = samples."""
+
+    def __getattr__(self, name):
+        try:
+            return self.__dict__['columns'][name]
+        except KeyError:
+            raise AttributeError(name) from None
+
+    def __len__(self):
+        return len(next(iter(self.__dict__['columns'].values())))
+
+
 @dataclass
-class Profile:
+class Profile(Columns):
     """
     Transfer history in SI; every attribute is an array over the samples.
 
@@ -39,15 +52,6 @@ class Profile:
     accel_rtn_m_s2: np.ndarray
     position_m: np.ndarray
     velocity_m_s: np.ndarray
-
-    def __getattr__(self, name):
-        try:
-            return self.__dict__['columns'][name]
-        except KeyError:
-            raise AttributeError(name) from None
-
-    def __len__(self):
-        return len(self.columns['time_s'])
 
 
 def steering_angles(accel_rtn):

@@ -17,22 +17,22 @@ A solution directory holds (`save` writes, `load` reads):
   the outcome of the solve and the canonical units, everything `lc.solve(spec,
   initial_costates=...)` needs to restart.
 
-Each file is written to a temporary file in the same directory and renamed into place, so a
-reader never sees a half-written file; `costates.json` is written last. The module converts
-only between files and the objects of `lowthrust_core`: the numbers are those of the solver.
+`save` writes the whole directory at once through a temporary sibling and renames
+(`atomic.replace_directory`), so after a crash at any moment the directory is the previous
+complete solution, absent, or the new one; `load` puts back a previous one left aside. The
+module converts only between files and the objects of `lowthrust_core`: the numbers are
+those of the solver. Replaying the control of profile.csv is `replay`.
 """
 
 import json
 import math
-import os
 import pathlib
-import tempfile
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 import yaml
 
-from . import certificate, solver, spec as spec_module
+from . import atomic, spec as spec_module
+from .profile import Columns
 
 FORMAT = 'lowthrust-solution'
 """Name of the solution-directory format, written into costates.json."""
@@ -42,9 +42,6 @@ PROFILE_STEP_DEG = 1.0
 """Sampling step of profile.csv [deg of K]: 360 samples per revolution, like the certificate."""
 SWITCHING_SAMPLES_PER_REVOLUTION = 360
 """Samples of switching.csv per revolution of K, uniform in s."""
-
-FILE_MODE = 0o644
-"""Permissions of the files written (mkstemp alone would leave them private, 0o600)."""
 
 SUMMARY_FILE = 'summary.json'
 PROFILE_FILE = 'profile.csv'
@@ -83,7 +80,7 @@ class SolutionFileError(ValueError):
         self.reason = reason
 
 
-class Table:
+class Table(Columns):
     """
     Columns of a CSV file as numpy arrays, by name (`table.time_s` or `table['time_s']`).
 
@@ -95,20 +92,11 @@ class Table:
         self.columns = columns
         self.units = units
 
-    def __getattr__(self, name):
-        try:
-            return self.__dict__['columns'][name]
-        except KeyError:
-            raise AttributeError(name) from None
-
     def __getitem__(self, name):
         return self.columns[name]
 
     def __contains__(self, name):
         return name in self.columns
-
-    def __len__(self):
-        return len(next(iter(self.columns.values())))
 
     def stack(self, *names):
         """Return the named columns side by side as an (n, len(names)) array."""
@@ -171,20 +159,6 @@ class SavedSolution:
     def converged(self):
         """Tell whether the saved solve converged."""
         return bool(self.restart['converged'])
-
-    def solve(self, spec=None, progress=None, cancel=None):
-        """
-        Solve again, warm-started from the saved costates.
-
-        :param spec: the TransferSpec to solve (default the saved one); a neighbouring
-            specification of the same problem starts from the same costates.
-        :param progress: optional progress hook of `lowthrust_core.solve`.
-        :param cancel: optional cancellation hook of `lowthrust_core.solve`.
-        :return: the new Solution.
-        """
-        spec = self.spec if spec is None else spec
-        return solver.solve(spec, progress=progress, cancel=cancel,
-                            initial_costates=self.costates)
 
 
 def json_ready(value):
@@ -304,10 +278,10 @@ def read_csv(path, units):
     :raise SolutionFileError: on a missing column or a malformed row.
     """
     with open(path, encoding='utf-8') as stream:
-        header = stream.readline().strip().split(',')
         try:
+            header = stream.readline().strip().split(',')
             values = np.loadtxt(stream, delimiter=',', ndmin=2)
-        except ValueError as error:
+        except (ValueError, UnicodeDecodeError) as error:
             raise SolutionFileError(path, f'malformed values: {error}') from None
     missing = [name for name in units if name not in header]
     if missing:
@@ -319,36 +293,41 @@ def read_csv(path, units):
     return Table(columns, {name: units.get(name) for name in header})
 
 
-def write_atomic(path, text):
-    """Write text to path through a temporary file in the same directory and a rename."""
-    path = pathlib.Path(path)
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f'.{path.name}.',
-                                         suffix='.tmp')
-    try:
-        with os.fdopen(handle, 'w', encoding='utf-8') as stream:
-            stream.write(text)
-            stream.flush()
-            os.fsync(stream.fileno())
-        os.chmod(temporary, FILE_MODE)
-        os.replace(temporary, path)
-    except BaseException:
-        if os.path.exists(temporary):
-            os.unlink(temporary)
-        raise
-
-
 def save(solution, directory, summary=None, step_deg=PROFILE_STEP_DEG):
     """
-    Write a Solution into a solution directory (created if needed).
+    Write a Solution into a solution directory, replacing it whole (crash-safe).
+
+    Every file is formatted first, then written into a temporary sibling directory that
+    replaces `directory` by renames (`atomic.replace_directory`): after a crash at any
+    moment `directory` is the previous complete solution, absent, or the new one (a
+    previous one left aside is put back by `load`).
 
     :param solution: a Solution, converged or not.
-    :param directory: the directory to write; existing solution files are replaced.
+    :param directory: the directory to write (created with its parents if needed); an
+        existing one must be empty or a solution directory, and is replaced with everything
+        in it (figures included).
     :param summary: `solution.summary()` if already computed (it is computed otherwise).
     :param step_deg: sampling step of profile.csv [deg of K].
     :return: the directory as a pathlib.Path.
+    :raise SolutionFileError: when `directory` holds other files than a solution's.
     """
     directory = pathlib.Path(directory)
-    directory.mkdir(parents=True, exist_ok=True)
+    atomic.restore_directory(directory)
+    if directory.exists() and any(directory.iterdir()) \
+            and not (directory / COSTATES_FILE).is_file():
+        raise SolutionFileError(directory, 'exists and is not a solution directory (no '
+                                           f'{COSTATES_FILE}); not replaced')
+    texts = solution_texts(solution, summary, step_deg)
+
+    def fill(staging):
+        for name, text in texts:
+            atomic.write_atomic(staging / name, text)
+    atomic.replace_directory(directory, fill)
+    return directory
+
+
+def solution_texts(solution, summary=None, step_deg=PROFILE_STEP_DEG):
+    """Return [(file name, text)] of a solution directory, costates.json last."""
     summary = solution.summary() if summary is None else summary
     texts = [
         (SPEC_FILE, yaml.safe_dump(json_ready(solution.spec.as_dict()), sort_keys=False)),
@@ -358,21 +337,20 @@ def save(solution, directory, summary=None, step_deg=PROFILE_STEP_DEG):
     switching = switching_columns(solution)
     if switching is not None:
         texts.append((SWITCHING_FILE, format_csv(switching)))
-    elif (directory / SWITCHING_FILE).exists():
-        (directory / SWITCHING_FILE).unlink()
     texts.append((COSTATES_FILE, json.dumps(json_ready(restart_record(solution)), indent=1,
                                             allow_nan=False) + '\n'))
-    for name, text in texts:
-        write_atomic(directory / name, text)
-    return directory
+    return texts
 
 
 def _read_json(path):
     try:
         with open(path, encoding='utf-8') as stream:
-            return json.load(stream)
-    except json.JSONDecodeError as error:
+            value = json.load(stream)
+    except (json.JSONDecodeError, UnicodeDecodeError) as error:
         raise SolutionFileError(path, f'not valid JSON: {error}') from None
+    if not isinstance(value, dict):
+        raise SolutionFileError(path, f'not a JSON object but {type(value).__name__}')
+    return value
 
 
 def load(directory):
@@ -380,11 +358,12 @@ def load(directory):
     Read a solution directory written by `save`.
 
     :param directory: the directory.
-    :return: a SavedSolution (spec, summary, profile, switching, costates; `.solve()`
-        warm-starts a new solve from it).
+    :return: a SavedSolution (spec, summary, profile, switching, costates; a new solve
+        warm-starts with `solver.solve(saved.spec, initial_costates=saved.costates)`).
     :raise SolutionFileError: when a file is missing or malformed (`path` names it).
     """
     directory = pathlib.Path(directory)
+    atomic.restore_directory(directory)
     for name in (SPEC_FILE, SUMMARY_FILE, PROFILE_FILE, COSTATES_FILE):
         if not (directory / name).is_file():
             raise SolutionFileError(directory / name, 'missing (not a solution directory?)')
@@ -398,7 +377,8 @@ def load(directory):
     try:
         spec = spec_module.load(directory / SPEC_FILE)
     except spec_module.SpecError as error:
-        raise SolutionFileError(directory / SPEC_FILE, str(error)) from None
+        raise SolutionFileError(directory / SPEC_FILE,
+                                str(error) if error.field else error.reason) from None
     profile = read_csv(directory / PROFILE_FILE, PROFILE_UNITS)
     if SWITCHING_COLUMN in profile:
         profile.units[SWITCHING_COLUMN] = SWITCHING_UNITS[SWITCHING_COLUMN]
@@ -407,85 +387,3 @@ def load(directory):
         switching = read_csv(directory / SWITCHING_FILE, SWITCHING_UNITS)
     return SavedSolution(directory, spec, _read_json(directory / SUMMARY_FILE), profile,
                          switching, restart)
-
-
-def profile_thrust_arcs(profile):
-    """
-    Find the thrust arcs of a constant-thrust profile Table from its samples alone.
-
-    An arc is a run of samples with throttle > 1/2; each end between two samples is refined
-    to the zero of a cubic spline of the switching function S in K there (S changes sign at
-    a switch), or put half-way when S does not (for example a smoothed throttle).
-
-    :return: list of (K_start, K_end) [rad].
-    """
-    k, on = profile.k_rad, profile.throttle > 0.5
-    spline = CubicSpline(k, profile[SWITCHING_COLUMN]) if SWITCHING_COLUMN in profile else None
-
-    def switch(i):
-        if spline is not None:
-            roots = [r for r in spline.roots(extrapolate=False) if k[i] <= r <= k[i + 1]]
-            if roots:
-                return float(roots[0])
-        return 0.5 * (k[i] + k[i + 1])
-    edges = [switch(i) for i in np.flatnonzero(on[1:] != on[:-1])]
-    bounds = ([k[0]] if on[0] else []) + edges + ([k[-1]] if on[-1] else [])
-    return list(zip(bounds[0::2], bounds[1::2]))
-
-
-def control_from_profile(saved, gap=1e-3):
-    """
-    Rebuild the control history of a saved solution from profile.csv alone.
-
-    Power-limited: the RTN acceleration samples against time
-    (`certificate.control_from_acceleration`). Constant thrust: thrust-force arcs
-    (`certificate.control_from_thrust_arcs`) on the arcs of `profile_thrust_arcs`, the force
-    T along the sampled acceleration direction, time and direction at the switches from
-    cubic splines in K, and the mass left to the re-propagation.
-
-    :param saved: a SavedSolution.
-    :param gap: samples closer to a switch than this fraction of the sampling step are
-        dropped from an arc (a near-double knot would make the quintic spline oscillate).
-    :return: a certificate.ControlHistory flown to the final time of the profile.
-    """
-    profile, spec = saved.profile, saved.spec
-    time_s, k = profile.time_s, profile.k_rad
-    accel = profile.accel_rtn_m_s2
-    if not saved.constant_thrust:
-        return certificate.control_from_acceleration(time_s, accel, time_s[-1])
-    direction = accel / np.linalg.norm(accel, axis=1)[:, None]
-    time_of_k = CubicSpline(k, time_s)
-    direction_of_k = CubicSpline(k, direction, axis=0)
-    margin = gap * float(np.max(np.diff(k)))
-    arcs = []
-    for start, end in profile_thrust_arcs(profile):
-        index = np.flatnonzero((k > start + margin) & (k < end - margin))
-        if len(index) + 2 >= certificate.SPLINE_DEGREE + 1:
-            times = np.concatenate([[time_of_k(start)], time_s[index], [time_of_k(end)]])
-            unit = np.vstack([direction_of_k(start), direction[index], direction_of_k(end)])
-        else:
-            points = np.linspace(start, end, certificate.SPLINE_DEGREE + 1)
-            times, unit = time_of_k(points), direction_of_k(points)
-        unit = unit / np.linalg.norm(unit, axis=1)[:, None]
-        arcs.append(certificate.ControlArc(times, spec.spacecraft.thrust_n * unit))
-    craft = spec.spacecraft
-    return certificate.control_from_thrust_arcs(arcs, time_s[-1], craft.exhaust_velocity_m_s,
-                                                craft.mass_kg)
-
-
-def certify_profile(saved):
-    """
-    Fly the control of profile.csv (`control_from_profile`) to the target of spec.yaml.
-
-    The departure state is the first row of profile.csv, the target the spec's target orbit
-    and the final true longitude the last K of the profile.
-
-    :return: a certificate.Certificate (terminal element errors, longitude error, mass).
-    """
-    profile, spec = saved.profile, saved.spec
-    units = spec.units
-    initial = np.array([profile.p_m[0] / units.length_m, profile.ex[0], profile.ey[0],
-                        profile.ix[0], profile.iy[0], profile.L_rad[0]])
-    target = spec.target_orbit.mee(units.length_m / 1e3)[:5]
-    return certificate.certify_control(control_from_profile(saved), units, initial, target,
-                                       float(profile.k_rad[-1]))

@@ -41,7 +41,7 @@ import sys
 import threading
 import time
 
-from . import solver, spec as spec_module
+from . import atomic, solver, spec as spec_module
 
 PARAMETERS = {
     'revolutions': ('revolutions', 'revolutions'),
@@ -327,6 +327,8 @@ class SweepFiles:
     def read(self):
         """Return (rows as typed dicts in file order, {spec_hash: costates record})."""
         rows, records = [], {}
+        for path in (self.csv_path, self.costates_path):
+            atomic.cut_partial_line(path)  # a last line cut short by a crash
         if self.csv_path.exists():
             with open(self.csv_path, newline='', encoding='utf-8') as stream:
                 reader = csv.DictReader(stream)
@@ -382,8 +384,7 @@ class SweepFiles:
         for path, lines in ((self.csv_path, None), (self.costates_path, records)):
             if not path.exists():
                 continue
-            temporary = path.with_name(path.name + '.tmp')
-            with open(temporary, 'w', newline='', encoding='utf-8') as stream:
+            with atomic.open_atomic(path, newline='') as stream:
                 if lines is None:
                     writer = csv.writer(stream)
                     writer.writerow(self.columns)
@@ -393,7 +394,6 @@ class SweepFiles:
                     for row in rows:
                         if row['spec_hash'] in lines:
                             stream.write(json.dumps(lines[row['spec_hash']]) + '\n')
-            os.replace(temporary, path)
         return rows
 
 

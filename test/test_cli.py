@@ -6,7 +6,7 @@ import pathlib
 import subprocess
 import sys
 
-from lowthrust_core import cli
+from lowthrust_core import cli, storage
 import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -96,8 +96,8 @@ def test_quiet_silences_progress():
     assert err == ''
 
 
-def test_json_safe_replaces_non_finite_numbers():
-    assert cli.json_safe({'a': float('inf'), 'b': [float('nan'), 1.0], 'c': 'x'}) == {
+def test_json_ready_replaces_non_finite_numbers():
+    assert storage.json_ready({'a': float('inf'), 'b': [float('nan'), 1.0], 'c': 'x'}) == {
         'a': None, 'b': [None, 1.0], 'c': 'x'}
 
 

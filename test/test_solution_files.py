@@ -17,7 +17,7 @@ import subprocess
 import sys
 
 import lowthrust_core as lc
-from lowthrust_core import certificate, cli, continuation, plots, storage
+from lowthrust_core import atomic, certificate, cli, continuation, plots, replay, storage
 import numpy as np
 from numpy.testing import assert_allclose, assert_array_equal
 import pytest
@@ -109,7 +109,7 @@ def test_profile_columns_agree_with_each_other(om_saved):
 
 def test_summary_spec_and_costates_round_trip(om_solution, om_saved):
     assert om_saved.spec == om_solution.spec
-    assert om_saved.summary == cli.json_safe(om_solution.summary())
+    assert om_saved.summary == storage.json_ready(om_solution.summary())
     assert_array_equal(om_saved.costates, om_solution.costates)
     restart = om_saved.restart
     assert restart['problem'] == 'power_limited' and restart['converged'] is True
@@ -134,7 +134,7 @@ def test_switching_file_is_uniform_in_s_and_matches_the_throttle(ot_solution, ot
 
 def test_om_profile_control_reaches_the_target_as_well_as_the_solver(om_solution, om_saved):
     solver_flown = certificate.certify_solution(om_solution)
-    csv_flown = storage.certify_profile(om_saved)
+    csv_flown = replay.certify_profile(om_saved)
     assert csv_flown.max_element_error <= 1e-9
     assert csv_flown.max_element_error <= 2 * solver_flown.max_element_error + 1e-12
     assert abs(csv_flown.longitude_error_rad) <= 1e-9
@@ -143,14 +143,14 @@ def test_om_profile_control_reaches_the_target_as_well_as_the_solver(om_solution
 
 def test_ot_profile_thrust_arcs_are_the_solver_switches(ot_solution, ot_saved):
     exact = np.array(ot_solution.trajectory.thrust_arcs())
-    from_csv = np.array(storage.profile_thrust_arcs(ot_saved.profile))
+    from_csv = np.array(replay.profile_thrust_arcs(ot_saved.profile))
     assert exact.shape == from_csv.shape and len(exact) >= 3
     assert_allclose(from_csv, exact, atol=1e-6)
 
 
 def test_ot_profile_control_reaches_the_target_as_well_as_the_solver(ot_solution, ot_saved):
     solver_flown = ot_solution.certificate
-    csv_flown = storage.certify_profile(ot_saved)
+    csv_flown = replay.certify_profile(ot_saved)
     assert csv_flown.max_element_error <= 1e-6
     assert csv_flown.max_element_error <= 10 * solver_flown['max_element_error']
     assert csv_flown.final_mass_kg == pytest.approx(solver_flown['final_mass_kg'], abs=1e-4)
@@ -175,7 +175,7 @@ def newton_steps(monkeypatch):
 def test_warm_start_from_saved_files_takes_at_most_3_newton_steps(
         which, om_saved, ot_saved, newton_steps):
     saved = om_saved if which == 'om' else ot_saved
-    solution = saved.solve()
+    solution = lc.solve(saved.spec, initial_costates=saved.costates)
     assert solution.converged, solution.message
     assert sum(newton_steps) <= 3, newton_steps
     assert solution.stats['propagations'] <= 8
@@ -184,22 +184,42 @@ def test_warm_start_from_saved_files_takes_at_most_3_newton_steps(
     assert_allclose(solution.costates, saved.costates, rtol=1e-6, atol=1e-9)
 
 
-def test_writes_leave_no_partial_file(om_solution, tmp_path, monkeypatch):
-    storage.save(om_solution, tmp_path)
-    before = {path.name: path.read_bytes() for path in tmp_path.iterdir()}
+def test_a_failed_save_leaves_the_previous_directory(om_solution, tmp_path, monkeypatch):
+    directory = tmp_path / 'om'
+    storage.save(om_solution, directory)
+    before = {path.name: path.read_bytes() for path in directory.iterdir()}
     calls = []
 
     def failing_fsync(descriptor):
         calls.append(descriptor)
         if len(calls) == 2:
             raise OSError('disk full')
-    monkeypatch.setattr(storage.os, 'fsync', failing_fsync)
+    monkeypatch.setattr(atomic.os, 'fsync', failing_fsync)
     with pytest.raises(OSError):
+        storage.save(om_solution, directory)
+    assert len(calls) == 2
+    after = {path.name: path.read_bytes() for path in directory.iterdir()}
+    assert after == before
+    assert [path.name for path in tmp_path.iterdir()] == ['om']  # no staging left behind
+    storage.load(directory)
+
+
+def test_save_refuses_to_replace_a_directory_of_other_files(om_solution, tmp_path):
+    (tmp_path / 'notes.txt').write_text('mine\n', encoding='utf-8')
+    with pytest.raises(storage.SolutionFileError) as error:
         storage.save(om_solution, tmp_path)
-    after = {path.name: path.read_bytes() for path in tmp_path.iterdir()}
-    assert set(after) == set(before)  # no temporary file left behind
-    assert all(after[name] == before[name] for name in after)  # same solution: same bytes
-    storage.load(tmp_path)
+    assert 'not a solution directory' in error.value.reason
+    assert [path.name for path in tmp_path.iterdir()] == ['notes.txt']
+
+
+def test_load_puts_back_a_directory_left_aside(om_saved, tmp_path):
+    aside = tmp_path / '.om.old-x1'
+    aside.mkdir()
+    for path in om_saved.directory.iterdir():
+        (aside / path.name).write_bytes(path.read_bytes())
+    saved = storage.load(tmp_path / 'om')
+    assert not aside.exists()
+    assert_array_equal(saved.costates, om_saved.costates)
 
 
 def test_a_refused_constant_thrust_solve_is_saved_and_drawn_as_power_limited(tmp_path):

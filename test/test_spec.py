@@ -160,6 +160,9 @@ def test_invalid_specification_names_the_field(changes, field):
     ('initial_orbit.perigee_altitude_km=-200', 'initial_orbit.perigee_altitude_km'),
     ('name.first=x', 'name'),
     ('revolutions', 'revolutions'),
+    ('revolutions=[', 'revolutions'),
+    ('revolutions=' + '9' * 400, 'revolutions'),
+    ('initial_orbit..raan_deg=1', 'initial_orbit..raan_deg=1'),
 ])
 def test_invalid_override_names_the_field(tmp_path, override, field):
     path = tmp_path / 'seed.yaml'
@@ -190,16 +193,3 @@ def test_unreadable_file_is_a_spec_error_of_the_whole_file(tmp_path, content, re
         spec_module.load(path)
     assert raised.value.field == ''
     assert raised.value.reason.startswith(reason)
-
-
-@pytest.mark.parametrize('override, field', [
-    ('revolutions=[', 'revolutions'),
-    ('revolutions=' + '9' * 400, 'revolutions'),
-    ('initial_orbit..raan_deg=1', 'initial_orbit..raan_deg=1'),
-])
-def test_unreadable_override_names_its_key(tmp_path, override, field):
-    path = tmp_path / 'seed.yaml'
-    spec_module.yaml.safe_dump(SEED, path.open('w', encoding='utf-8'))
-    with pytest.raises(SpecError) as raised:
-        spec_module.load(path, [override])
-    assert raised.value.field == field
