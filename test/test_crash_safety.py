@@ -141,7 +141,7 @@ def test_sigkill_during_a_sweep_and_its_resumes_keeps_whole_rows(tmp_path):
 
 def test_a_line_cut_short_is_dropped_on_resume(tmp_path):
     files = sweep.SweepFiles(tmp_path, 'cut', 'revolutions')
-    row = {name: '' for name in files.columns}
+    row = dict.fromkeys(files.columns, '')
     row.update({'revolutions': 3.0, 'converged': True, 'status': 'converged',
                 'spec_hash': 'a', 'family_hash': 'f'})
     files.append(row, {'spec_hash': 'a', 'costates': [1.0]})
