@@ -6,8 +6,8 @@ Commands (argparse subcommands; each is one `add_*_command(subparsers)` function
 same way):
 
     solve FILE.yaml [--set key.path=value ...] [--json] [--quiet]
-          [--save DIR [--plots]] [--warm-start DIR]
-    load DIR [--json] [--certify]
+          [--save DIR [--plots] [--epoch ISO]] [--warm-start DIR]
+    load DIR [--json] [--certify] [--export [--epoch ISO]]
     plot DIR
     sweep FILE.yaml --revolutions|--thrust-n|--isp-s START:STOP:STEP [--set ...] [--out DIR]
           [--workers N] [--chains M] [--retry-failed] [--quiet]
@@ -26,10 +26,13 @@ on stderr); 2 invalid specification or usage (the field named on stderr); 3 the 
 (the reason on stderr); 130 interrupted (Ctrl-C cancels the running solve).
 
 Solution files (`storage`): `solve --save DIR` also writes summary.json, profile.csv,
-spec.yaml and costates.json (switching.csv for fuel-optimal) into DIR, and with `--plots`
+spec.yaml, costates.json (switching.csv for fuel-optimal) and the CCSDS messages
+trajectory.oem and trajectory.ocm.xml (`ccsds`; departure at `--epoch`, TT, default
+J2000.0) into DIR, replacing DIR whole (crash-safe, see `atomic`), and with `--plots`
 the figures of `plots`; `solve --warm-start DIR` starts from the costates saved in DIR.
 `load DIR` prints the saved summary (`--json`: summary.json on one line; `--certify`: also
-flies the control of profile.csv to the target); `plot DIR` writes the PNG figures into DIR.
+flies the control of profile.csv to the target; `--export`: writes the CCSDS messages
+into DIR again, for example at another `--epoch`); `plot DIR` writes the PNG figures into DIR.
 Both exit 0, or 2 when DIR is not a readable solution directory (3 when it cannot be written).
 """
 
@@ -39,7 +42,7 @@ import signal
 import sys
 import time
 
-from . import replay, solver, spec as spec_module, storage
+from . import ccsds, replay, solver, spec as spec_module, storage
 
 EXIT_CONVERGED = 0
 EXIT_NOT_CONVERGED = 1
@@ -146,8 +149,11 @@ def run_solve(args, stdout, stderr):
               file=stderr)
         return EXIT_INVALID
     warm = None
-    if args.plots and args.save is None:
-        print('error: --plots needs --save DIR', file=stderr)
+    if (args.plots or args.epoch is not None) and args.save is None:
+        print('error: --plots and --epoch need --save DIR', file=stderr)
+        return EXIT_INVALID
+    epoch = read_epoch(args, stderr)
+    if epoch is None:
         return EXIT_INVALID
     if args.warm_start is not None:
         try:
@@ -174,7 +180,7 @@ def run_solve(args, stdout, stderr):
     else:
         print(format_summary(summary), file=stdout)
     if args.save is not None:
-        failed = save_solution(solution, summary, args, stdout, stderr)
+        failed = save_solution(solution, summary, args, epoch, stdout, stderr)
         if failed is not None:
             return failed
     if summary['converged']:
@@ -204,9 +210,11 @@ def add_solve_command(subparsers):
                         help='no progress lines on stderr')
     parser.add_argument('--save', metavar='DIR', default=None,
                         help='write the solution files (summary.json, profile.csv, spec.yaml, '
-                             'costates.json) into DIR')
+                             'costates.json, trajectory.oem, trajectory.ocm.xml) into DIR '
+                             '(DIR is replaced whole)')
     parser.add_argument('--plots', action='store_true',
                         help='with --save: also write the PNG figures into DIR')
+    add_epoch_option(parser, 'with --save: ')
     parser.add_argument('--warm-start', metavar='DIR', default=None,
                         help='start from the costates of the solution saved in DIR')
     parser.set_defaults(handler=run_solve)
@@ -308,11 +316,30 @@ def add_sweep_command(subparsers):
     parser.set_defaults(handler=run_sweep)
 
 
-def save_solution(solution, summary, args, stdout, stderr):
+def add_epoch_option(parser, prefix):
+    """Add --epoch, the departure epoch of the CCSDS messages."""
+    parser.add_argument('--epoch', metavar='ISO', default=None,
+                        help=f'{prefix}departure epoch of trajectory.oem and '
+                             'trajectory.ocm.xml, YYYY-MM-DDTHH:MM:SS[.ffffff] in TT (default '
+                             f'{ccsds.format_epoch(ccsds.DEFAULT_EPOCH)}, J2000.0)')
+
+
+def read_epoch(args, stderr):
+    """Return the datetime of --epoch (the default without it); None (reason on stderr)."""
+    if args.epoch is None:
+        return ccsds.DEFAULT_EPOCH
+    try:
+        return ccsds.parse_epoch(args.epoch)
+    except ccsds.EpochError as error:
+        print(f'error: --epoch: {one_line(error)}', file=stderr)
+        return None
+
+
+def save_solution(solution, summary, args, epoch, stdout, stderr):
     """Write the files (and figures) of `solve --save`; return EXIT_FAILED if that fails."""
     from . import plots  # matplotlib is imported only when figures are drawn
     try:
-        directory = storage.save(solution, args.save, summary=summary)
+        directory = storage.save(solution, args.save, summary=summary, epoch=epoch)
         if args.plots:
             plots.plot_saved(storage.load(directory))
     except (OSError, storage.SolutionFileError) as error:
@@ -340,9 +367,22 @@ def _load_saved(directory, stderr):
 
 def run_load(args, stdout, stderr):
     """Handle `load`: read a solution directory and print its summary; return the exit status."""
-    saved = _load_saved(args.directory, stderr)
+    if args.epoch is not None and not args.export:
+        print('error: --epoch needs --export', file=stderr)
+        return EXIT_INVALID
+    epoch = read_epoch(args, stderr)
+    saved = None if epoch is None else _load_saved(args.directory, stderr)
     if saved is None:
         return EXIT_INVALID
+    if args.export:
+        try:
+            exported = storage.export_messages(saved, epoch)
+        except OSError as error:
+            print(f'error: cannot write into {args.directory}: {one_line(error)}',
+                  file=stderr)
+            return EXIT_FAILED
+        if not args.json:
+            print('CCSDS messages: ' + ', '.join(str(path) for path in exported), file=stdout)
     summary = dict(saved.summary)
     flown = None
     if args.certify:
@@ -396,6 +436,9 @@ def add_load_command(subparsers):
     parser.add_argument('--certify', action='store_true',
                         help='fly the control of profile.csv to the target and report the '
                              'terminal errors')
+    parser.add_argument('--export', action='store_true',
+                        help='write trajectory.oem and trajectory.ocm.xml (CCSDS) into DIR')
+    add_epoch_option(parser, 'with --export: ')
     parser.set_defaults(handler=run_load)
 
 

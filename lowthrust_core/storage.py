@@ -13,6 +13,9 @@ A solution directory holds (`save` writes, `load` reads):
 - `switching.csv` (fuel-optimal only): S, throttle and K sampled uniformly in the
   regularised variable s of the solver (`ConstantThrustTrajectory.sample_in_s`).
 - `spec.yaml`: the request, `TransferSpec.as_dict()` (reads back with `lowthrust_core.load`).
+- `trajectory.oem` and `trajectory.ocm.xml`: the CCSDS orbit ephemeris and orbit
+  comprehensive messages of the profile (states, thrust arcs, acceleration and mass; see
+  `ccsds` for the frame and the epoch convention).
 - `costates.json`: the initial costates (canonical units, solver scaling) with the problem,
   the outcome of the solve and the canonical units, everything `lc.solve(spec,
   initial_costates=...)` needs to restart.
@@ -31,7 +34,7 @@ import pathlib
 import numpy as np
 import yaml
 
-from . import atomic, spec as spec_module
+from . import atomic, ccsds, spec as spec_module
 from .profile import Columns
 
 FORMAT = 'lowthrust-solution'
@@ -293,7 +296,8 @@ def read_csv(path, units):
     return Table(columns, {name: units.get(name) for name in header})
 
 
-def save(solution, directory, summary=None, step_deg=PROFILE_STEP_DEG):
+def save(solution, directory, summary=None, step_deg=PROFILE_STEP_DEG,
+         epoch=ccsds.DEFAULT_EPOCH):
     """
     Write a Solution into a solution directory, replacing it whole (crash-safe).
 
@@ -308,6 +312,7 @@ def save(solution, directory, summary=None, step_deg=PROFILE_STEP_DEG):
         in it (figures included).
     :param summary: `solution.summary()` if already computed (it is computed otherwise).
     :param step_deg: sampling step of profile.csv [deg of K].
+    :param epoch: departure epoch of the CCSDS messages (datetime, TT; see `ccsds`).
     :return: the directory as a pathlib.Path.
     :raise SolutionFileError: when `directory` holds other files than a solution's.
     """
@@ -317,7 +322,7 @@ def save(solution, directory, summary=None, step_deg=PROFILE_STEP_DEG):
             and not (directory / COSTATES_FILE).is_file():
         raise SolutionFileError(directory, 'exists and is not a solution directory (no '
                                            f'{COSTATES_FILE}); not replaced')
-    texts = solution_texts(solution, summary, step_deg)
+    texts = solution_texts(solution, summary, step_deg, epoch)
 
     def fill(staging):
         for name, text in texts:
@@ -326,17 +331,20 @@ def save(solution, directory, summary=None, step_deg=PROFILE_STEP_DEG):
     return directory
 
 
-def solution_texts(solution, summary=None, step_deg=PROFILE_STEP_DEG):
+def solution_texts(solution, summary=None, step_deg=PROFILE_STEP_DEG,
+                   epoch=ccsds.DEFAULT_EPOCH):
     """Return [(file name, text)] of a solution directory, costates.json last."""
-    summary = solution.summary() if summary is None else summary
+    summary = json_ready(solution.summary() if summary is None else summary)
+    profile = profile_columns(solution, step_deg)
     texts = [
         (SPEC_FILE, yaml.safe_dump(json_ready(solution.spec.as_dict()), sort_keys=False)),
-        (SUMMARY_FILE, json.dumps(json_ready(summary), indent=1, allow_nan=False) + '\n'),
-        (PROFILE_FILE, format_csv(profile_columns(solution, step_deg))),
+        (SUMMARY_FILE, json.dumps(summary, indent=1, allow_nan=False) + '\n'),
+        (PROFILE_FILE, format_csv(profile)),
     ]
     switching = switching_columns(solution)
     if switching is not None:
         texts.append((SWITCHING_FILE, format_csv(switching)))
+    texts.extend(ccsds.message_texts(solution.spec, summary, profile, epoch))
     texts.append((COSTATES_FILE, json.dumps(json_ready(restart_record(solution)), indent=1,
                                             allow_nan=False) + '\n'))
     return texts
@@ -387,3 +395,18 @@ def load(directory):
         switching = read_csv(directory / SWITCHING_FILE, SWITCHING_UNITS)
     return SavedSolution(directory, spec, _read_json(directory / SUMMARY_FILE), profile,
                          switching, restart)
+
+
+def export_messages(saved, epoch=ccsds.DEFAULT_EPOCH):
+    """
+    Write the CCSDS OEM and OCM of a saved solution into its directory (`ccsds`).
+
+    :param saved: a SavedSolution.
+    :param epoch: departure epoch (datetime, TT).
+    :return: the paths written.
+    """
+    paths = []
+    for name, text in ccsds.message_texts(saved.spec, saved.summary, saved.profile, epoch):
+        atomic.write_atomic(saved.directory / name, text)
+        paths.append(saved.directory / name)
+    return paths
