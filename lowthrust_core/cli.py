@@ -136,14 +136,21 @@ def one_line(text):
     return text if len(text) <= MAX_REASON_CHARS else text[:MAX_REASON_CHARS] + ' ...'
 
 
+def report_invalid(error, path, stderr):
+    """Print a SpecError as one line naming its field (or the file); return EXIT_INVALID."""
+    field = ''.join(character if character.isprintable() else repr(character)[1:-1]
+                    for character in error.field or str(path))  # a key with a line break
+    print(f'error: invalid specification: {one_line(field)}: {one_line(error.reason)}',
+          file=stderr)
+    return EXIT_INVALID
+
+
 def run_solve(args, stdout, stderr):
     """Handle `solve`: load, solve, print; return the exit status."""
     try:
         spec = spec_module.load(args.file, args.overrides)
     except spec_module.SpecError as error:
-        field = error.field or args.file
-        print(f'error: invalid specification: {field}: {one_line(error.reason)}', file=stderr)
-        return EXIT_INVALID
+        return report_invalid(error, args.file, stderr)
     except OSError as error:
         print(f'error: cannot read {args.file}: {one_line(error.strerror or error)}',
               file=stderr)
@@ -232,9 +239,7 @@ def run_sweep(args, stdout, stderr):
             spec_module.parse(sweep.member_dict(spec.as_dict(), sweep.PARAMETERS[parameter][0],
                                                 value))
     except spec_module.SpecError as error:
-        field = error.field or args.file
-        print(f'error: invalid specification: {field}: {one_line(error.reason)}', file=stderr)
-        return EXIT_INVALID
+        return report_invalid(error, args.file, stderr)
     except sweep.SweepError as error:
         print(f'error: --{parameter.replace("_", "-")}: {one_line(error)}', file=stderr)
         return EXIT_INVALID

@@ -30,6 +30,13 @@ from . import elements
 from .units import CanonicalUnits, G0_M_S2
 
 PROBLEMS = ('power_limited', 'fuel_optimal', 'min_time')
+MIN_REVOLUTIONS = 1e-3
+"""Smallest angular range accepted [revolutions]; at 1e-300 the K grid of the integrators
+collapses to one point (heyoka: non-monotonic time grid)."""
+MAX_REVOLUTIONS = 1000.0
+"""Largest angular range accepted [revolutions]. `Solution.summary` samples every degree of
+K whatever the outcome: about 4 s past the time budget at 1000 revolutions, more than 8 GB
+and minutes at 50000."""
 GEO_RADIUS_KM = 6371.0 + 35793.0
 """The solver's length unit [km] (Petukhov 2019), whatever the request."""
 
@@ -293,8 +300,8 @@ def parse(data):
     problem = data.get('problem')
     if problem not in PROBLEMS:
         raise SpecError('problem', f'must be one of {", ".join(PROBLEMS)}, got {problem!r}')
-    revolutions = _number(_require(data, 'revolutions', ''), 'revolutions', 0.0, 1e5,
-                          low_open=True)
+    revolutions = _number(_require(data, 'revolutions', ''), 'revolutions', MIN_REVOLUTIONS,
+                          MAX_REVOLUTIONS)
     body = _section(data.get('central_body') or {}, 'central_body', ('mu_km3_s2', 'radius_km'))
     mu = _number(body.get('mu_km3_s2', 398600.44), 'central_body.mu_km3_s2', 0.0,
                  low_open=True)
@@ -391,8 +398,9 @@ def load(path, overrides=()):
     :raise OSError: when the file cannot be opened or read.
     """
     data = read_file(path)
-    if data is None:
-        data = {}
+    if data is None and not overrides:
+        raise SpecError('', 'empty: no transfer specification in the file')
+    data = {} if data is None else data
     if overrides:
         _section(data, '', TOP_KEYS)
     for override in overrides:

@@ -107,6 +107,8 @@ INVALID = [
      'initial_orbit.semi_major_axis_km'),
     ('zero revolutions', [('revolutions', 0)], 'revolutions'),
     ('negative revolutions', [('revolutions', -3.0)], 'revolutions'),
+    ('too many revolutions', [('revolutions', 1000.5)], 'revolutions'),
+    ('too few revolutions', [('revolutions', 1e-300)], 'revolutions'),
     ('NaN revolutions', [('revolutions', float('nan'))], 'revolutions'),
     ('NaN inclination', [('initial_orbit.inclination_deg', float('nan'))],
      'initial_orbit.inclination_deg'),
@@ -183,6 +185,7 @@ def test_invalid_yaml_is_a_spec_error(tmp_path):
     (b'\xff\xfe\x00binary', 'not UTF-8 text (byte 0xff at offset 0)'),
     (b'name: caf\xc3', 'not UTF-8 text (byte 0xc3 at offset 9)'),
     (b'[' * 5000, 'YAML nested too deeply'),
+    (b'# nothing but a comment\n', 'empty: no transfer specification'),
     (b'revolutions: 2001-02-30', 'not valid YAML: day is out of range for month'),
     (b'a' * (spec_module.MAX_FILE_BYTES + 1), 'larger than'),
 ])
