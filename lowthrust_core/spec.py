@@ -35,8 +35,8 @@ MIN_REVOLUTIONS = 1e-3
 collapses to one point (heyoka: non-monotonic time grid)."""
 MAX_REVOLUTIONS = 1000.0
 """Largest angular range accepted [revolutions]. `Solution.summary` samples every degree of
-K whatever the outcome: about 4 s past the time budget at 1000 revolutions, more than 8 GB
-and minutes at 50000."""
+K whatever the outcome: 5.9 s in all with a 1 s budget at 1000 revolutions, more than
+120 s (stopped there) at 50000."""
 GEO_RADIUS_KM = 6371.0 + 35793.0
 """The solver's length unit [km] (Petukhov 2019), whatever the request."""
 
