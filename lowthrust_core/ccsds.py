@@ -93,30 +93,22 @@ def _header(spec, now):
                             originator=ORIGINATOR)
 
 
-def _states_km(profile):
-    return (np.column_stack([profile['x_m'], profile['y_m'], profile['z_m']]) / 1e3,
-            np.column_stack([profile['vx_m_s'], profile['vy_m_s'], profile['vz_m_s']]) / 1e3)
+def _samples(profile):
+    """Return the times [s], positions [km] and velocities [km/s] of the profile as lists."""
+    return (profile['time_s'].tolist(),
+            (np.column_stack([profile['x_m'], profile['y_m'], profile['z_m']]) / 1e3).tolist(),
+            (np.column_stack([profile['vx_m_s'], profile['vy_m_s'], profile['vz_m_s']])
+             / 1e3).tolist())
 
 
-def oem_message(spec, profile, epoch=DEFAULT_EPOCH, now=None):
-    """
-    Build the OEM of a solution.
-
-    :param spec: the TransferSpec.
-    :param profile: the columns of profile.csv (a dict or a `storage.Table`).
-    :param epoch: departure epoch (datetime, TT).
-    :param now: creation date (default: the current UTC time).
-    :return: the ccsds-ndm Oem object.
-    """
-    now = now or datetime.datetime.now(datetime.timezone.utc)
-    time_s = profile['time_s']
-    position, velocity = _states_km(profile)
+def oem_message(spec, profile, epoch, now):
+    """Build the OEM of a solution (the arguments of `message_texts`); return the Oem."""
     states = [common.StateVectorAccType(
         epoch=format_epoch(epoch, t), x=common.PositionTypeUo(value=r[0]),
         y=common.PositionTypeUo(value=r[1]), z=common.PositionTypeUo(value=r[2]),
         x_dot=common.VelocityTypeUo(value=v[0]), y_dot=common.VelocityTypeUo(value=v[1]),
         z_dot=common.VelocityTypeUo(value=v[2]))
-        for t, r, v in zip(time_s.tolist(), position.tolist(), velocity.tolist())]
+        for t, r, v in zip(*_samples(profile))]
     metadata = oem.OemMetadata(
         comment=[FRAME_COMMENT, EPOCH_COMMENT], object_name=spec.name, object_id='UNKNOWN',
         center_name=center_name(spec), ref_frame=REF_FRAME, time_system=TIME_SYSTEM,
@@ -173,22 +165,11 @@ def maneuver_lines(profile, start_s, end_s, constant_thrust_n=None):
     return [' '.join(map(repr, row)) + ' ON' for row in rows.tolist()]
 
 
-def ocm_message(spec, summary, profile, epoch=DEFAULT_EPOCH, now=None):
-    """
-    Build the OCM of a solution: trajectory, physical block and the thrust maneuvers.
-
-    :param spec: the TransferSpec.
-    :param summary: `Solution.summary()` (summary.json), for the thrust arcs.
-    :param profile: the columns of profile.csv (a dict or a `storage.Table`).
-    :param epoch: departure epoch (datetime, TT).
-    :param now: creation date (default: the current UTC time).
-    :return: the ccsds-ndm Ocm object.
-    """
-    now = now or datetime.datetime.now(datetime.timezone.utc)
+def ocm_message(spec, summary, profile, epoch, now):
+    """Build the OCM of a solution (the arguments of `message_texts`); return the Ocm."""
     time_s = profile['time_s']
-    position, velocity = _states_km(profile)
     traj_lines = [' '.join(repr(value) for value in [t, *r, *v])
-                  for t, r, v in zip(time_s.tolist(), position.tolist(), velocity.tolist())]
+                  for t, r, v in zip(*_samples(profile))]
     traj = ocm.OcmTrajStateType(
         comment=[FRAME_COMMENT], traj_id='TRAJ_1', traj_basis='PREDICTED',
         center_name=center_name(spec), traj_ref_frame=REF_FRAME, traj_type='CARTPV',
@@ -215,7 +196,16 @@ def ocm_message(spec, summary, profile, epoch=DEFAULT_EPOCH, now=None):
 
 
 def message_texts(spec, summary, profile, epoch=DEFAULT_EPOCH, now=None):
-    """Return [(OEM_FILE, KVN text), (OCM_FILE, XML text)] of a solution."""
+    """
+    Return [(OEM_FILE, KVN text), (OCM_FILE, XML text)] of a solution.
+
+    :param spec: the TransferSpec.
+    :param summary: `Solution.summary()` (summary.json), for the thrust arcs.
+    :param profile: the columns of profile.csv (a dict or a `storage.Table`).
+    :param epoch: departure epoch (datetime, TT).
+    :param now: creation date (default: the current UTC time).
+    """
+    now = now or datetime.datetime.now(datetime.timezone.utc)
     io = NdmIo()
     return [(OEM_FILE, io.to_string(oem_message(spec, profile, epoch, now),
                                     NDMFileFormats.KVN)),

@@ -378,10 +378,14 @@ def load(directory):
     restart = _read_json(directory / COSTATES_FILE)
     if restart.get('format') != FORMAT:
         raise SolutionFileError(directory / COSTATES_FILE, f'not a {FORMAT} file')
-    if restart.get('format_version', 0) > FORMAT_VERSION:
+    version, costates = restart.get('format_version', 0), restart.get('costates')
+    if not isinstance(version, int) or version > FORMAT_VERSION:
         raise SolutionFileError(directory / COSTATES_FILE,
-                                f'format version {restart["format_version"]} is newer than '
-                                f'{FORMAT_VERSION}')
+                                f'format version {version!r} is not {FORMAT_VERSION} or older')
+    if not isinstance(costates, list) or len(costates) not in (6, 7) or not all(
+            isinstance(c, (int, float)) and not isinstance(c, bool) for c in costates):
+        raise SolutionFileError(directory / COSTATES_FILE, 'costates: not a list of 6 or 7 '
+                                                           'numbers')
     try:
         spec = spec_module.load(directory / SPEC_FILE)
     except spec_module.SpecError as error:

@@ -331,3 +331,18 @@ def test_figure_helpers_split_arcs_and_wrap_angles():
     assert stride == 10
     assert drawn[revolutions == 0.5].all() and drawn[revolutions == 10.5].all()
     assert not drawn[revolutions == 5.5].any() and drawn[revolutions == 399.5].all()
+
+
+@pytest.mark.parametrize('change, reason', [
+    ({'costates': None}, 'costates: not a list'),
+    ({'costates': [1.0, 'x', 0, 0, 0, 0]}, 'costates: not a list'),
+    ({'format_version': 'one'}, 'format version'),
+])
+def test_load_names_a_malformed_costates_file(om_saved, tmp_path, change, reason):
+    for path in om_saved.directory.iterdir():
+        (tmp_path / path.name).write_bytes(path.read_bytes())
+    restart = dict(om_saved.restart, **change)
+    (tmp_path / 'costates.json').write_text(json.dumps(restart), encoding='utf-8')
+    with pytest.raises(storage.SolutionFileError) as error:
+        storage.load(tmp_path)
+    assert error.value.path.endswith('costates.json') and error.value.reason.startswith(reason)
