@@ -37,6 +37,13 @@ MAX_REVOLUTIONS = 1000.0
 """Largest angular range accepted [revolutions]. `Solution.summary` samples every degree of
 K whatever the outcome: 5.9 s in all with a 1 s budget at 1000 revolutions, more than
 120 s (stopped there) at 50000."""
+MU_LIMITS_KM3_S2 = (1e-3, 1e12)
+"""Range of the central body's GM [km^3/s^2] (a small moon to beyond the Sun's 1.3e11); at
+1e-300 or 1e300 the canonical units overflow (ZeroDivisionError in the solver)."""
+MAX_BODY_RADIUS_KM = 1e7
+"""Largest central body radius [km] (the Sun's is 6.96e5)."""
+MAX_ORBIT_RADIUS_KM = 1e9
+"""Largest apogee radius of an orbit [km] (6.7 au); at 1e300 km the integrator overflows."""
 GEO_RADIUS_KM = 6371.0 + 35793.0
 """The solver's length unit [km] (Petukhov 2019), whatever the request."""
 
@@ -237,6 +244,10 @@ def _orbit(data, name, radius_km, with_longitude):
                             f'apogee altitude {ha:g} km is below the perigee altitude {hp:g} km')
         rp, ra = hp + radius_km, ha + radius_km
         a, e = 0.5 * (rp + ra), (ra - rp) / (ra + rp)
+    if a * (1.0 + e) > MAX_ORBIT_RADIUS_KM:
+        raise SpecError(name + ('.semi_major_axis_km' if by_axis else '.apogee_altitude_km'),
+                        f'apogee radius {a * (1.0 + e):.6g} km is above '
+                        f'{MAX_ORBIT_RADIUS_KM:g} km')
     angles = {key: _number(data.get(key, 0.0), f'{name}.{key}')
               for key in ('raan_deg', 'arg_perigee_deg')}
     inclination = _number(data.get('inclination_deg', 0.0), name + '.inclination_deg',
@@ -303,10 +314,9 @@ def parse(data):
     revolutions = _number(_require(data, 'revolutions', ''), 'revolutions', MIN_REVOLUTIONS,
                           MAX_REVOLUTIONS)
     body = _section(data.get('central_body') or {}, 'central_body', ('mu_km3_s2', 'radius_km'))
-    mu = _number(body.get('mu_km3_s2', 398600.44), 'central_body.mu_km3_s2', 0.0,
-                 low_open=True)
+    mu = _number(body.get('mu_km3_s2', 398600.44), 'central_body.mu_km3_s2', *MU_LIMITS_KM3_S2)
     radius = _number(body.get('radius_km', 6371.0), 'central_body.radius_km', 0.0,
-                     low_open=True)
+                     MAX_BODY_RADIUS_KM, low_open=True)
     initial = _orbit(_require(data, 'initial_orbit', ''), 'initial_orbit', radius, True)
     target = _orbit(_require(data, 'target_orbit', ''), 'target_orbit', radius, False)
     spacecraft = _spacecraft(_require(data, 'spacecraft', ''), problem)
