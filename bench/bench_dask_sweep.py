@@ -21,12 +21,11 @@ import sys
 import tempfile
 import time
 
-import cloudpickle
-from distributed import Client, LocalCluster
-
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+import cloudpickle  # noqa: E402
+from distributed import Client, LocalCluster  # noqa: E402
 import lowthrust_core as lc  # noqa: E402 - the repository root is put on the path first
 from lowthrust_core import sweep  # noqa: E402
 

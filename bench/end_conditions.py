@@ -7,7 +7,8 @@ residual, certificate errors and wall time. Groups (docs/validation.md, "End con
 
 - free: case A 20 rev (power-limited), C, F and the 80-rev fuel-optimal case, each in the
   paper's formulation, with a free final longitude and with a free range (fixed arrival);
-- mintime: minimum time with free range and free longitude from 60, 70, 80 revolutions;
+- mintime: minimum time with free range and free longitude from 60, 70, 80 revolutions
+  (mintime71: from 71.8, the best member of the fixed-range family);
 - fixedtime: the 80-rev fuel-optimal case at its free-time optimum and 1 % either side, and
   at 99.395 days with free range and longitude; case A at its free-time optimum;
 - j2: the 80-rev fuel-optimal case with J2 at its free-time optimum and 1 % either side.
@@ -73,8 +74,8 @@ def groups(selected):
                            ('seed_ot_10rev.yaml', []), FO80]:
             for extra in ([], ['final_longitude=free'], ['angular_range=free']):
                 yield 'free', name, list(base) + extra
-    if 'mintime' in selected:
-        for revolutions in (70, 60, 80):
+    if 'mintime' in selected or 'mintime71' in selected:
+        for revolutions in ((71.8,) if 'mintime71' in selected else (70, 60, 80)):
             yield 'mintime', 'seed_mintime_60rev.yaml', [
                 f'revolutions={revolutions}', 'angular_range=free', 'final_longitude=free']
     if 'fixedtime' in selected:

@@ -236,7 +236,7 @@ def free_end_stage(run, factory, start):
 
 def range_curvature(conditions, jacobian):
     """
-    Derivative of the K_f row along the solutions of the other rows: dH~/dK_f there.
+    Return the derivative of the K_f row along the solutions of the other rows, dH~/dK_f.
 
     With the other conditions held (their rows solved for the other unknowns), the cost c
     of the transfer as a function of K_f has c'(K_f) = -H~(K_f), H~ the K_f row (H, plus

@@ -38,6 +38,20 @@ J2_LIMIT = 0.1
 """Largest accepted J2 (the giant planets have about 0.015; the Earth 1.08e-3)."""
 J2_RADIUS_KM = 6378.137
 """Default reference radius of J2 [km]: the Earth's equatorial radius (WGS 84, EGM96)."""
+MIN_REVOLUTIONS = 1e-3
+"""Smallest angular range accepted [revolutions]; at 1e-300 the K grid of the integrators
+collapses to one point (heyoka: non-monotonic time grid)."""
+MAX_REVOLUTIONS = 1000.0
+"""Largest angular range accepted [revolutions]. `Solution.summary` samples every degree of
+K whatever the outcome: 5.9 s in all with a 1 s budget at 1000 revolutions, more than
+120 s (stopped there) at 50000."""
+MU_LIMITS_KM3_S2 = (1e-3, 1e12)
+"""Range of the central body's GM [km^3/s^2] (a small moon to beyond the Sun's 1.3e11); at
+1e-300 or 1e300 the canonical units overflow (ZeroDivisionError in the solver)."""
+MAX_BODY_RADIUS_KM = 1e7
+"""Largest central body radius [km] (the Sun's is 6.96e5)."""
+MAX_ORBIT_RADIUS_KM = 1e9
+"""Largest apogee radius of an orbit [km] (6.7 au); at 1e300 km the integrator overflows."""
 GEO_RADIUS_KM = 6371.0 + 35793.0
 """The solver's length unit [km] (Petukhov 2019), whatever the request."""
 
@@ -192,7 +206,11 @@ class TransferSpec:
 def _number(value, name, low=None, high=None, low_open=False, high_open=False):
     if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
         raise SpecError(name, f'must be a number, got {value!r}')
-    value = float(value)
+    try:
+        value = float(value)
+    except OverflowError:  # an integer beyond the range of a float
+        raise SpecError(name, f'must be finite, got an integer of {len(str(value))} '
+                              'digits') from None
     if not math.isfinite(value):
         raise SpecError(name, f'must be finite, got {value!r}')
     if low is not None and (value < low or (low_open and value == low)):
@@ -250,6 +268,10 @@ def _orbit(data, name, radius_km, with_longitude):
                             f'apogee altitude {ha:g} km is below the perigee altitude {hp:g} km')
         rp, ra = hp + radius_km, ha + radius_km
         a, e = 0.5 * (rp + ra), (ra - rp) / (ra + rp)
+    if a * (1.0 + e) > MAX_ORBIT_RADIUS_KM:
+        raise SpecError(name + ('.semi_major_axis_km' if by_axis else '.apogee_altitude_km'),
+                        f'apogee radius {a * (1.0 + e):.6g} km is above '
+                        f'{MAX_ORBIT_RADIUS_KM:g} km')
     angles = {key: _number(data.get(key, 0.0), f'{name}.{key}')
               for key in ('raan_deg', 'arg_perigee_deg')}
     inclination = _number(data.get('inclination_deg', 0.0), name + '.inclination_deg',
@@ -346,17 +368,16 @@ def parse(data):
     problem = data.get('problem')
     if problem not in PROBLEMS:
         raise SpecError('problem', f'must be one of {", ".join(PROBLEMS)}, got {problem!r}')
-    revolutions = _number(_require(data, 'revolutions', ''), 'revolutions', 0.0, 1e5,
-                          low_open=True)
+    revolutions = _number(_require(data, 'revolutions', ''), 'revolutions', MIN_REVOLUTIONS,
+                          MAX_REVOLUTIONS)
     body = _section(data.get('central_body') or {}, 'central_body',
                     ('mu_km3_s2', 'radius_km', 'j2', 'j2_radius_km'))
-    mu = _number(body.get('mu_km3_s2', 398600.44), 'central_body.mu_km3_s2', 0.0,
-                 low_open=True)
+    mu = _number(body.get('mu_km3_s2', 398600.44), 'central_body.mu_km3_s2', *MU_LIMITS_KM3_S2)
     radius = _number(body.get('radius_km', 6371.0), 'central_body.radius_km', 0.0,
-                     low_open=True)
+                     MAX_BODY_RADIUS_KM, low_open=True)
     j2 = _number(body.get('j2', 0.0), 'central_body.j2', 0.0, J2_LIMIT)
     j2_radius = _number(body.get('j2_radius_km', J2_RADIUS_KM), 'central_body.j2_radius_km',
-                        0.0, 1e6, low_open=True)
+                        0.0, MAX_BODY_RADIUS_KM, low_open=True)
     initial = _orbit(_require(data, 'initial_orbit', ''), 'initial_orbit', radius, True)
     target = _orbit(_require(data, 'target_orbit', ''), 'target_orbit', radius, False)
     spacecraft = _spacecraft(_require(data, 'spacecraft', ''), problem)
@@ -396,18 +417,69 @@ def read_yaml(text_or_stream):
     return yaml.load(text_or_stream, Loader=_YamlLoader)
 
 
+MAX_FILE_BYTES = 1 << 20
+"""Largest specification file read [bytes]; a transfer needs well under a kilobyte."""
+
+
+def read_document(text, field_name=''):
+    """
+    Parse one YAML document of a specification, every failure a SpecError.
+
+    :param text: the YAML text.
+    :param field_name: the field of the SpecError ('' for a whole file).
+    :raise SpecError: when the text is not YAML, nests too deeply, or holds a value PyYAML
+        cannot build (an impossible date, an integer of thousands of digits).
+    """
+    try:
+        return read_yaml(text)
+    except yaml.YAMLError as error:
+        reason = f'not valid YAML: {error}'
+    except RecursionError:
+        reason = 'YAML nested too deeply'
+    except (ValueError, OverflowError) as error:  # raised by PyYAML's value constructors
+        reason = f'not valid YAML: {error}'
+    raise SpecError(field_name, reason)
+
+
+def read_file(path):
+    """
+    Read a specification file as YAML (without validating it).
+
+    :raise SpecError: (field '': the file as a whole) when the file is larger than
+        MAX_FILE_BYTES, is not UTF-8 text or is not YAML.
+    :raise OSError: when the file cannot be opened or read.
+    """
+    with open(path, 'rb') as stream:
+        raw = stream.read(MAX_FILE_BYTES + 1)
+    if len(raw) > MAX_FILE_BYTES:
+        raise SpecError('', f'larger than {MAX_FILE_BYTES} bytes (not a transfer '
+                            'specification?)')
+    try:
+        text = raw.decode('utf-8')
+    except UnicodeDecodeError as error:
+        raise SpecError('', f'not UTF-8 text (byte 0x{raw[error.start]:02x} at offset '
+                            f'{error.start})') from None
+    return read_document(text)
+
+
 def load(path, overrides=()):
-    """Read a YAML specification file, apply 'key.path=value' overrides, validate it."""
-    with open(path, encoding='utf-8') as stream:
-        try:
-            data = read_yaml(stream)
-        except yaml.YAMLError as error:
-            raise SpecError('', f'{path} is not valid YAML: {error}') from None
-    if data is None:
-        data = {}
+    """
+    Read a YAML specification file, apply 'key.path=value' overrides, validate it.
+
+    :raise SpecError: on any invalid content: `field` names the key at fault, or is '' for
+        the file as a whole (see `read_file`).
+    :raise OSError: when the file cannot be opened or read.
+    """
+    data = read_file(path)
+    if data is None and not overrides:
+        raise SpecError('', 'empty: no transfer specification in the file')
+    data = {} if data is None else data
+    if overrides:
+        _section(data, '', TOP_KEYS)
     for override in overrides:
         key, sep, text = override.partition('=')
-        if not sep or not key:
+        key = key.strip()
+        if not sep or not key or '' in key.split('.'):
             raise SpecError(override, 'an override is written key.path=value')
-        set_path(data, key.strip(), read_yaml(text))
+        set_path(data, key, read_document(text, key))
     return parse(data)

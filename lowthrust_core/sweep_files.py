@@ -17,8 +17,9 @@ cells, read back as None.
 import csv
 import json
 import math
-import os
 import pathlib
+
+from . import atomic
 
 RESULT_COLUMNS = (
     'converged', 'final_mass_kg', 'propellant_kg', 'time_of_flight_days', 'thrust_arcs',
@@ -129,6 +130,8 @@ class SweepFiles:
     def read(self):
         """Return (rows as typed dicts in file order, {spec_hash: costates record})."""
         rows, records = [], {}
+        for path in (self.csv_path, self.costates_path):
+            atomic.cut_partial_line(path)  # a last line cut short by a crash
         if self.csv_path.exists():
             with open(self.csv_path, newline='', encoding='utf-8') as stream:
                 reader = csv.DictReader(stream)
@@ -172,8 +175,7 @@ class SweepFiles:
         for path, lines in ((self.csv_path, None), (self.costates_path, records)):
             if not path.exists():
                 continue
-            temporary = path.with_name(path.name + '.tmp')
-            with open(temporary, 'w', newline='', encoding='utf-8') as stream:
+            with atomic.open_atomic(path, newline='') as stream:
                 if lines is None:
                     writer = csv.writer(stream)
                     writer.writerow(self.columns)
@@ -183,5 +185,4 @@ class SweepFiles:
                     for row in rows:
                         if row['spec_hash'] in lines:
                             stream.write(json.dumps(lines[row['spec_hash']]) + '\n')
-            os.replace(temporary, path)
         return rows

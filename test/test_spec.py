@@ -107,6 +107,13 @@ INVALID = [
      'initial_orbit.semi_major_axis_km'),
     ('zero revolutions', [('revolutions', 0)], 'revolutions'),
     ('negative revolutions', [('revolutions', -3.0)], 'revolutions'),
+    ('too many revolutions', [('revolutions', 1000.5)], 'revolutions'),
+    ('tiny GM', [('central_body.mu_km3_s2', 1e-300)], 'central_body.mu_km3_s2'),
+    ('huge GM', [('central_body.mu_km3_s2', 1e300)], 'central_body.mu_km3_s2'),
+    ('huge body', [('central_body.radius_km', 1e300)], 'central_body.radius_km'),
+    ('huge apogee', [('initial_orbit.apogee_altitude_km', 1e300)],
+     'initial_orbit.apogee_altitude_km'),
+    ('too few revolutions', [('revolutions', 1e-300)], 'revolutions'),
     ('NaN revolutions', [('revolutions', float('nan'))], 'revolutions'),
     ('NaN inclination', [('initial_orbit.inclination_deg', float('nan'))],
      'initial_orbit.inclination_deg'),
@@ -160,6 +167,9 @@ def test_invalid_specification_names_the_field(changes, field):
     ('initial_orbit.perigee_altitude_km=-200', 'initial_orbit.perigee_altitude_km'),
     ('name.first=x', 'name'),
     ('revolutions', 'revolutions'),
+    ('revolutions=[', 'revolutions'),
+    ('revolutions=' + '9' * 400, 'revolutions'),
+    ('initial_orbit..raan_deg=1', 'initial_orbit..raan_deg=1'),
 ])
 def test_invalid_override_names_the_field(tmp_path, override, field):
     path = tmp_path / 'seed.yaml'
@@ -174,3 +184,20 @@ def test_invalid_yaml_is_a_spec_error(tmp_path):
     path.write_text('name: [unclosed\n', encoding='utf-8')
     with pytest.raises(SpecError):
         spec_module.load(path)
+
+
+@pytest.mark.parametrize('content, reason', [
+    (b'\xff\xfe\x00binary', 'not UTF-8 text (byte 0xff at offset 0)'),
+    (b'name: caf\xc3', 'not UTF-8 text (byte 0xc3 at offset 9)'),
+    (b'[' * 5000, 'YAML nested too deeply'),
+    (b'# nothing but a comment\n', 'empty: no transfer specification'),
+    (b'revolutions: 2001-02-30', 'not valid YAML: day is out of range for month'),
+    (b'a' * (spec_module.MAX_FILE_BYTES + 1), 'larger than'),
+])
+def test_unreadable_file_is_a_spec_error_of_the_whole_file(tmp_path, content, reason):
+    path = tmp_path / 'transfer.yaml'
+    path.write_bytes(content)
+    with pytest.raises(SpecError) as raised:
+        spec_module.load(path)
+    assert raised.value.field == ''
+    assert raised.value.reason.startswith(reason)
