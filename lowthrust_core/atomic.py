@@ -126,6 +126,7 @@ def replace_directory(directory, fill):
         fsync_directory(directory.parent)
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
+        restore_directory(directory)  # when it failed between the two renames
         raise
     if aside is not None:
         shutil.rmtree(aside, ignore_errors=True)

@@ -318,6 +318,9 @@ def save(solution, directory, summary=None, step_deg=PROFILE_STEP_DEG,
     """
     directory = pathlib.Path(directory)
     atomic.restore_directory(directory)
+    if directory.exists() and directory.resolve() == pathlib.Path.cwd().resolve():
+        raise SolutionFileError(directory, 'is the current folder, which cannot be replaced; '
+                                           'save from another folder')
     if directory.exists() and any(directory.iterdir()) \
             and not (directory / COSTATES_FILE).is_file():
         raise SolutionFileError(directory, 'exists and is not a solution directory (no '

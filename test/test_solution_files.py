@@ -346,3 +346,13 @@ def test_load_names_a_malformed_costates_file(om_saved, tmp_path, change, reason
     with pytest.raises(storage.SolutionFileError) as error:
         storage.load(tmp_path)
     assert error.value.path.endswith('costates.json') and error.value.reason.startswith(reason)
+
+
+def test_save_refuses_to_replace_the_current_folder(om_solution, tmp_path, monkeypatch):
+    directory = storage.save(om_solution, tmp_path / 'om')
+    before = {path.name: path.read_bytes() for path in directory.iterdir()}
+    monkeypatch.chdir(directory)
+    with pytest.raises(storage.SolutionFileError) as error:
+        storage.save(om_solution, '.')
+    assert 'current folder' in error.value.reason
+    assert {path.name: path.read_bytes() for path in directory.iterdir()} == before
