@@ -120,16 +120,35 @@ def perturbing_acceleration(x, K, perturbations, parameters):
 
 def drift_hamiltonian(x, lam, K, accel):
     """
-    Return lambda . dx/dK under a perturbing acceleration: the term every Hamiltonian gains.
+    Return lambda . dx/dK under a perturbing RTN acceleration: the term every Hamiltonian gains.
 
-    lambda . (p^2/q^3) M a = (p^2/q^3) A . a with the primer-like vector A = M^T lambda, written
-    so that A is shared with the control terms of the Hamiltonian. The perturbation does not
-    depend on the control, so the maximisation over the thrust is unchanged and the
-    Hamiltonian of each problem is its Keplerian one plus this term; the costate equations
-    then follow by symbolic differentiation as before.
+    lambda . (p^2/q^3) M a = (p^2/q^3) A . a with the primer-like vector A = M^T lambda. The
+    perturbation does not depend on the control, so the maximisation over the thrust is
+    unchanged and the Hamiltonian of each problem is its Keplerian one plus this term; the
+    costate equations then follow by symbolic differentiation as before. This is the
+    definition; the compiled systems use each force's own `drift`, the same expression in a
+    cheaper form (`perturbation_hamiltonian`; test/test_forces.py checks the two agree).
     """
     primer, q = primer_vector(x, lam, K)
     return x[0] ** 2 / q ** 3 * sum(a * b for a, b in zip(primer, accel))
+
+
+def perturbation_hamiltonian(x, lam, K, perturbations, parameters):
+    """
+    Sum of the drift terms lambda . dx/dK of `perturbations` (classes of `forces`) at x, K.
+
+    Each force gives its term from the primer-like vector A (shared with the control terms of
+    the Hamiltonian) through its `drift`: `drift_hamiltonian` of its RTN acceleration.
+
+    :param parameters: mapping from each runtime parameter name the perturbations read to its
+        heyoka expression (a `hy.par` entry of the compiled system).
+    :return: the expression, or None when the list is empty (the Keplerian field).
+    """
+    if not perturbations:
+        return None
+    primer, _ = primer_vector(x, lam, K)
+    return sum(force.drift(x, K, primer, tuple(parameters[name] for name in force.parameters))
+               for force in perturbations)
 
 
 def canonical_equations(hamiltonian, x, lam):

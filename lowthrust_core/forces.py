@@ -48,6 +48,13 @@ class J2:
     the components Betts (Practical Methods for Optimal Control, 2nd ed., low-thrust orbit
     transfer example) gives in equinoctial elements; docs/method.md derives them.
     The one runtime parameter is j2_r2 = J2 (R/DU)^2 (mu = 1).
+
+    The drift term of the Hamiltonian, (p^2/q^3) A.a with 1/r^4 = q^4/p^4 and
+    1 - ix^2 - iy^2 = 2 - s2:
+
+        (p^2/q^3) A.a = -3/2 j2_r2 q/(p^2 s2^2) [A_r (s2^2 - 12 xi^2)
+                                                  + 4 xi (2 A_t (ix cos L + iy sin L)
+                                                          + A_n (2 - s2))]
     """
 
     name = 'j2'
@@ -73,6 +80,21 @@ class J2:
         return (-1.5 * scale * (s2 ** 2 - 12.0 * xi ** 2),
                 -12.0 * scale * xi * (ix * cos_l + iy * sin_l),
                 -6.0 * scale * xi * (1.0 - ix ** 2 - iy ** 2))
+
+    @staticmethod
+    def drift(x, K, primer, parameters):
+        """Return lambda . dx/dK = (p^2/q^3) A.a under J2, A = primer (A_r, A_t, A_n)."""
+        (j2_r2,) = parameters
+        p, ex, ey, ix, iy, LK = x
+        a_r, a_t, a_n = primer
+        L = K + LK
+        cos_l, sin_l = hy.cos(L), hy.sin(L)
+        q = 1.0 + ex * cos_l + ey * sin_l
+        xi = ix * sin_l - iy * cos_l
+        s2 = 1.0 + ix ** 2 + iy ** 2
+        return (-1.5 * j2_r2 * q / (p ** 2 * s2 ** 2)
+                * (a_r * (s2 ** 2 - 12.0 * xi ** 2)
+                   + 4.0 * xi * (2.0 * a_t * (ix * cos_l + iy * sin_l) + a_n * (2.0 - s2))))
 
     @staticmethod
     def inertial(r, values):

@@ -100,14 +100,13 @@ def _parameter_map(parameters):
     return {name: hy.par[i] for i, name in enumerate(parameters)}
 
 
-def _perturbation(x, K, perturbations, par):
-    """Perturbing RTN acceleration of a cache key of `forces.names` (None if empty)."""
-    return dynamics.perturbing_acceleration(x, K, forces.by_names(perturbations), par)
+def _drift(x, lam, K, perturbations, par):
+    """Drift Hamiltonian of a cache key of `forces.names` (None if empty)."""
+    return dynamics.perturbation_hamiltonian(x, lam, K, forces.by_names(perturbations), par)
 
 
-def _with_drift(hamiltonian, x, lam, K, accel):
-    return hamiltonian if accel is None else hamiltonian + dynamics.drift_hamiltonian(
-        x, lam, K, accel)
+def _with_drift(hamiltonian, drift):
+    return hamiltonian if drift is None else hamiltonian + drift
 
 
 POWER_LIMITED_PARAMETERS = ('sigma',)
@@ -121,8 +120,7 @@ def _power_limited_system(perturbations):
         forces.by_names(perturbations))
     par = _parameter_map(parameters)
     hamiltonian = dynamics.power_limited_hamiltonian(x, lam, hy.time, par['sigma'])
-    hamiltonian = _with_drift(hamiltonian, x, lam, hy.time,
-                              _perturbation(x, hy.time, perturbations, par))
+    hamiltonian = _with_drift(hamiltonian, _drift(x, lam, hy.time, perturbations, par))
     return x, lam, par, parameters, dynamics.canonical_equations(hamiltonian, x, lam)
 
 
@@ -268,12 +266,12 @@ def _constant_thrust_system(throttle_form, regularised, homotopy, perturbations)
     switching = dynamics.switching_function(x, m, lam, l_m, K, par['exhaust_velocity'])
     throttle = (hy.expression(1.0) if throttle_form == 'full'
                 else dynamics.smoothed_throttle(switching, eps, throttle_form))
-    drift = _perturbation(x, K, perturbations, par)
+    drift = _drift(x, lam, K, perturbations, par)
     if homotopy == 'hamiltonian':
         h_om = dynamics.power_limited_hamiltonian(x, lam, K, par['sigma'])
         h_ot = dynamics.constant_thrust_hamiltonian(x, m, lam, l_m, K, placeholder,
                                                     par['thrust'], par['exhaust_velocity'])
-        hamiltonian = _with_drift((1.0 - weight) * h_om + weight * h_ot, x, lam, K, drift)
+        hamiltonian = _with_drift((1.0 - weight) * h_om + weight * h_ot, drift)
         pairs = dynamics.canonical_equations(hamiltonian, list(x) + [m], list(lam) + [l_m])
     else:
         rates = dynamics.petukhov_blend_rates(x, m, lam, l_m, K, weight, placeholder,
@@ -281,8 +279,7 @@ def _constant_thrust_system(throttle_form, regularised, homotopy, perturbations)
                                               par['sigma'])
         if drift is not None:
             # The drift does not involve the mass: add its canonical rates to x and lambda.
-            drift_pairs = dynamics.canonical_equations(
-                dynamics.drift_hamiltonian(x, lam, K, drift), x, lam)
+            drift_pairs = dynamics.canonical_equations(drift, x, lam)
             extra = [rhs for _, rhs in drift_pairs]
             rates = ([r + e for r, e in zip(rates[:6], extra[:6])] + [rates[6]]
                      + [r + e for r, e in zip(rates[7:13], extra[6:])] + [rates[13]])
