@@ -56,6 +56,20 @@ def test_bad_set_exits_non_zero_naming_the_field(override, field):
     assert field in lines[0]
 
 
+@pytest.mark.parametrize('override, field', [
+    ('central_body.j2=-1', 'central_body.j2'),
+    ('central_body.j2=.inf', 'central_body.j2'),
+    ('central_body.j2_radius_km=0', 'central_body.j2_radius_km'),
+])
+def test_bad_j2_exits_non_zero_naming_the_field(override, field):
+    done = run_cli('solve', SEED_20, '--json', '--set', override)
+    assert done.returncode == cli.EXIT_INVALID
+    assert done.stdout == ''
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1
+    assert f'{field}:' in lines[0]
+
+
 def test_missing_file_exits_non_zero():
     done = run_cli('solve', 'config/transfers/no_such_case.yaml')
     assert done.returncode == cli.EXIT_INVALID
