@@ -17,7 +17,13 @@ and the ratio of the J2 wall time to the Keplerian one.
 
 Then the cost of one propagation with and without J2 on the same extremal (the 20-revolution
 case A solution, power-limited; variational and residual-only), fastest of REPEAT
-interleaved runs, with the integrator steps: the J2 terms cost per step.
+interleaved runs, with the integrator steps: the J2 terms cost per step. First through the
+solver's shooting function (`PowerLimitedProblem.shoot` and `terminal`), then on canonical
+equations built here the way `integrators` builds them, for three Hamiltonians: Keplerian,
+J2 written out as its definition (`dynamics.drift_hamiltonian` of `forces.J2.rtn`) and J2 in
+the compact form the solver compiles (`forces.J2.drift`), with the operation count of each
+compiled system (the length of heyoka's decomposition) and the largest difference of the
+two J2 forms at the end.
 """
 
 import argparse
@@ -28,9 +34,11 @@ import time
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-import lowthrust_core as lc  # noqa: E402 - the repository root is put on the path first
-from lowthrust_core import certificate  # noqa: E402
+import heyoka as hy  # noqa: E402 - the repository root is put on the path first
+import lowthrust_core as lc  # noqa: E402
+from lowthrust_core import certificate, dynamics, forces  # noqa: E402
 from lowthrust_core.power_limited import PowerLimitedProblem  # noqa: E402
+import numpy as np  # noqa: E402,I100 - after the path set-up, like lowthrust_core
 
 TRANSFERS = ROOT / 'config' / 'transfers'
 EARTH_J2 = 1.08262668e-3
@@ -39,10 +47,13 @@ CASES = {
     'A20': ('seed_om_20rev.yaml', []),
     'A400': ('seed_om_400rev.yaml', []),
     'C': ('seed_ot_20rev.yaml', []),
-    'OT80': ('seed_mintime_80rev.yaml', ['problem=fuel_optimal']),
+    'OT80': ('seed_mintime_80rev.yaml', ['problem=fuel_optimal',
+                                         'solver.final_smoothing=1e-9']),
     'MT60': ('seed_mintime_60rev.yaml', []),
 }
-"""Label -> (case file in config/transfers, overrides): the cases of docs/validation.md."""
+"""Label -> (case file in config/transfers, overrides): the cases of docs/validation.md. The
+80-revolution fuel-optimal case sharpens its switches to eps = 1e-9: at the default 1e-8 its
+on/off control misses the target by 2e-6 with or without J2 (docs/method.md, pitfall 5)."""
 REPEAT = 5
 """Interleaved repetitions of each propagation of the cost table; the fastest is kept."""
 
@@ -86,31 +97,87 @@ def row_text(r, ratio):
             f'(compile {r["compile_s"]:.2f}) {ratio}')
 
 
+def fastest(calls):
+    """Run the named calls REPEAT times interleaved; return name -> (fastest s, last result)."""
+    best = {}
+    for _ in range(REPEAT):
+        for name, call in calls.items():
+            started = time.perf_counter()
+            result = call()
+            seconds = time.perf_counter() - started
+            best[name] = (min(best.get(name, (seconds,))[0], seconds), result)
+    return best
+
+
 def propagation_costs():
     """Time one propagation of the A20 solution with and without J2, interleaved."""
     keplerian = lc.load(TRANSFERS / 'seed_om_20rev.yaml')
-    solution = lc.solve(keplerian)
-    problems = {'Kep': PowerLimitedProblem(keplerian),
-                'J2': PowerLimitedProblem(lc.load(TRANSFERS / 'seed_om_20rev.yaml',
-                                                  [f'central_body.j2={EARTH_J2!r}']))}
-    z = solution.costates
-    best = {}
-    for _ in range(REPEAT):
-        for label, problem in problems.items():
-            for kind, call in (('variational', problem.shoot),
-                               ('residual-only', problem.terminal)):
-                started = time.perf_counter()
-                call(z)
-                seconds = time.perf_counter() - started
-                key = (label, kind)
-                best[key] = min(best.get(key, seconds), seconds)
+    oblate = lc.load(TRANSFERS / 'seed_om_20rev.yaml', [f'central_body.j2={EARTH_J2!r}'])
+    z = lc.solve(keplerian).costates
+    problems = {'Kep': PowerLimitedProblem(keplerian), 'J2': PowerLimitedProblem(oblate)}
+    best = fastest({(label, kind): (lambda call=call: call(z))
+                    for label, problem in problems.items()
+                    for kind, call in (('variational', problem.shoot),
+                                       ('residual-only', problem.terminal))})
     print('\n## One propagation of the 20-revolution case A solution, fastest of '
           f'{REPEAT} interleaved\n')
     for kind in ('variational', 'residual-only'):
-        kep, j2 = best[('Kep', kind)], best[('J2', kind)]
+        kep, j2 = best[('Kep', kind)][0], best[('J2', kind)][0]
         print(f'{kind:14s} Keplerian {1e3 * kep:8.2f} ms ({problems["Kep"].last_steps} steps)  '
               f'J2 {1e3 * j2:8.2f} ms ({problems["J2"].last_steps} steps)  '
               f'ratio {j2 / kep:.2f}')
+    form_costs(problems['Kep'], forces.J2.values(oblate)[0], z)
+
+
+def _form_hamiltonian(form, x, lam, K, j2_r2):
+    """Power-limited Hamiltonian (sigma = par[0]) plus the J2 term in one of its forms."""
+    hamiltonian = dynamics.power_limited_hamiltonian(x, lam, K, hy.par[0])
+    if form == 'written out':
+        return hamiltonian + dynamics.drift_hamiltonian(x, lam, K,
+                                                        forces.J2.rtn(x, K, (j2_r2,)))
+    if form == 'compact':
+        primer, _ = dynamics.primer_vector(x, lam, K)
+        return hamiltonian + forces.J2.drift(x, K, primer, (j2_r2,))
+    return hamiltonian
+
+
+def form_costs(problem, j2_r2, z):
+    """Time the canonical equations of the Keplerian and the two J2 forms, interleaved."""
+    g = problem.geometry
+    tolerance = problem.spec.solver['integrator_tolerance']
+    x, lam = dynamics.state_variables()
+    start = np.concatenate([g.x0, z])
+    seeds = np.concatenate([start, np.vstack([np.zeros((6, 6)), np.eye(6)]).ravel()])
+    integrators, sizes = {}, {}
+    for form in ('Keplerian', 'written out', 'compact'):
+        pars = [problem.sigma] + ([] if form == 'Keplerian' else [j2_r2])
+        system = dynamics.canonical_equations(
+            _form_hamiltonian(form, x, lam, hy.time, hy.par[1]), x, lam)
+        for kind, equations, state in (
+                ('variational', hy.var_ode_sys(system, list(lam), order=1), seeds),
+                ('residual-only', system, start)):
+            ta = hy.taylor_adaptive(equations, state, tol=tolerance, compact_mode=True,
+                                    pars=pars)
+            integrators[(form, kind)] = (ta, state)
+            sizes[(form, kind)] = len(ta.decomposition)
+
+    def propagate(ta, state):
+        ta.time, ta.state[:] = g.k0, state
+        outcome = ta.propagate_until(g.kf)
+        return ta.state[:12].copy(), outcome[3]
+    best = fastest({key: (lambda ta=ta, state=state: propagate(ta, state))
+                    for key, (ta, state) in integrators.items()})
+    print('\n## The same propagation on canonical equations built here, by form of the J2 '
+          f'term, fastest of {REPEAT} interleaved\n')
+    for kind in ('variational', 'residual-only'):
+        base = best[('Keplerian', kind)][0]
+        cells = [f'{form} {1e3 * best[(form, kind)][0]:7.2f} ms '
+                 f'({sizes[(form, kind)]} ops, {best[(form, kind)][1][1]} steps, '
+                 f'ratio {best[(form, kind)][0] / base:.2f})'
+                 for form in ('Keplerian', 'written out', 'compact')]
+        difference = np.max(np.abs(best[('compact', kind)][1][0]
+                                   - best[('written out', kind)][1][0]))
+        print(f'{kind:14s} ' + '  '.join(cells) + f'  |compact - written out| {difference:.1e}')
 
 
 def main():

@@ -31,9 +31,10 @@ class J2:
     """
     The zonal J2 term of the central body, in the inertial equatorial frame.
 
-    Potential U = -mu/r J2 (R/r)^2 (3 sin^2(phi) - 1)/2, sin(phi) = z/r (Vallado,
-    Fundamentals of Astrodynamics and Applications, the zonal harmonics). Its acceleration
-    -grad U, written as a vector:
+    Potential energy per unit mass U = mu/r J2 (R/r)^2 (3 sin^2(phi) - 1)/2, sin(phi) = z/r
+    (the J2 term of the geopotential, Vallado, Fundamentals of Astrodynamics and
+    Applications, the zonal harmonics; docs/method.md, section 8). Its acceleration -grad U,
+    written as a vector:
 
         a = -3/2 mu J2 R^2 / r^4 [(1 - 5 (z/r)^2) r/r + 2 (z/r) e_z]
 

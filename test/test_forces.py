@@ -43,7 +43,7 @@ def with_j2(path, j2=EARTH_J2):
 # ---- numpy references, complex-safe ------------------------------------------------------
 
 def j2_inertial(r, j2_r2):
-    """-grad of U = -j2_r2/|r|^3 (3 z^2/|r|^2 - 1)/2 (mu = 1), complex-safe."""
+    """-grad U of U = j2_r2/|r|^3 (3 z^2/|r|^2 - 1)/2 (mu = 1), complex-safe."""
     x, y, z = r
     r2 = x * x + y * y + z * z
     factor = -1.5 * j2_r2 / r2 ** 2.5
