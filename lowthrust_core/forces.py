@@ -3,16 +3,21 @@ Perturbing forces: the force-model seam of the dynamics and of the certificate.
 
 A perturbation is an acceleration that does not depend on time (the condition under which
 the auxiliary longitude K keeps the flight time optimal by itself: Petukhov 2019, conclusion).
-Each one gives two independent formulas of the same acceleration:
+Each one gives two independent formulas of the same acceleration, and the term it adds to
+every Hamiltonian:
 
 1. `rtn(x, K, parameters)`: heyoka expressions (a_r, a_t, a_n) [DU/TU^2] in the radial /
    transverse / normal frame as functions of the modified equinoctial state
-   x = (p, ex, ey, ix, iy, L_K) at K (L = K + L_K). `dynamics` adds them to the state
-   equations and to every Hamiltonian, so that the costate equations still come from
-   symbolic differentiation.
+   x = (p, ex, ey, ix, iy, L_K) at K (L = K + L_K), for the state equations
+   (`dynamics.state_rates`, `dynamics.perturbing_acceleration`).
 2. `inertial(r, values)`: numpy, the acceleration [DU/TU^2] in the inertial frame of the
    elements at the position r [DU], for the certificate's Cartesian re-propagation. It must
    not reuse the RTN expression it checks.
+3. `drift(x, K, primer, parameters)`: the heyoka expression of lambda . dx/dK under the
+   acceleration, (p^2/q^3) A.a_rtn with the primer-like vector A = M^T lambda of `dynamics`
+   (`dynamics.drift_hamiltonian` of `rtn`), in a cheaper algebraic form: the powers of p and
+   q cancelled, the terms regrouped. `dynamics.perturbation_hamiltonian` adds it to every
+   Hamiltonian, so that the costate equations still come from symbolic differentiation.
 
 `parameters` names the runtime parameters (`hy.par`) the RTN expressions read, `values(spec)`
 gives them in canonical units, in the same order. A compiled system therefore depends on
