@@ -100,7 +100,7 @@ def complex_gradient(function, z, step=1e-30):
 
 @pytest.fixture(scope='module')
 def rtn_function():
-    """Compiled forces.J2.rtn and, as a 4th output, J2.drift (vars x, lambda; par j2_r2)."""
+    """Compiled (a_r, a_t, a_n) of J2.rtn, J2.drift, drift_hamiltonian of J2.rtn; par j2_r2."""
     x, lam = dynamics.state_variables()
     accel = forces.J2.rtn(x, hy.time, (hy.par[0],))
     primer, _ = dynamics.primer_vector(x, lam, hy.time)
