@@ -3,7 +3,7 @@ End conditions past the paper's: free final longitude, free angular range, fixed
 
 Petukhov (2019) fixes the range K_f = K0 + 2 pi N and L_K(K_f) = 0, and leaves the flight
 time free, whose optimality then holds by itself (the time costate is zero). The variants,
-derived in docs/method.md, section 8 (H is the problem's Hamiltonian in K, with its cost):
+derived in docs/method.md, section 9 (H is the problem's Hamiltonian in K, with its cost):
 
 - final_longitude free: L_K(K_f) is free; its transversality condition is l_LK(K_f) = 0.
 - angular_range free, final_longitude fixed: K_f is an unknown, the arrival true longitude

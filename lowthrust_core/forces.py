@@ -3,16 +3,21 @@ Perturbing forces: the force-model seam of the dynamics and of the certificate.
 
 A perturbation is an acceleration that does not depend on time (the condition under which
 the auxiliary longitude K keeps the flight time optimal by itself: Petukhov 2019, conclusion).
-Each one gives two independent formulas of the same acceleration:
+Each one gives two independent formulas of the same acceleration, and the term it adds to
+every Hamiltonian:
 
 1. `rtn(x, K, parameters)`: heyoka expressions (a_r, a_t, a_n) [DU/TU^2] in the radial /
    transverse / normal frame as functions of the modified equinoctial state
-   x = (p, ex, ey, ix, iy, L_K) at K (L = K + L_K). `dynamics` adds them to the state
-   equations and to every Hamiltonian, so that the costate equations still come from
-   symbolic differentiation.
+   x = (p, ex, ey, ix, iy, L_K) at K (L = K + L_K), for the state equations
+   (`dynamics.state_rates`, `dynamics.perturbing_acceleration`).
 2. `inertial(r, values)`: numpy, the acceleration [DU/TU^2] in the inertial frame of the
    elements at the position r [DU], for the certificate's Cartesian re-propagation. It must
    not reuse the RTN expression it checks.
+3. `drift(x, K, primer, parameters)`: the heyoka expression of lambda . dx/dK under the
+   acceleration, (p^2/q^3) A.a_rtn with the primer-like vector A = M^T lambda of `dynamics`
+   (`dynamics.drift_hamiltonian` of `rtn`), in a cheaper algebraic form: the powers of p and
+   q cancelled, the terms regrouped. `dynamics.perturbation_hamiltonian` adds it to every
+   Hamiltonian, so that the costate equations still come from symbolic differentiation.
 
 `parameters` names the runtime parameters (`hy.par`) the RTN expressions read, `values(spec)`
 gives them in canonical units, in the same order. A compiled system therefore depends on
@@ -31,9 +36,10 @@ class J2:
     """
     The zonal J2 term of the central body, in the inertial equatorial frame.
 
-    Potential U = -mu/r J2 (R/r)^2 (3 sin^2(phi) - 1)/2, sin(phi) = z/r (Vallado,
-    Fundamentals of Astrodynamics and Applications, the zonal harmonics). Its acceleration
-    -grad U, written as a vector:
+    Potential energy per unit mass U = mu/r J2 (R/r)^2 (3 sin^2(phi) - 1)/2, sin(phi) = z/r
+    (the J2 term of the geopotential, Vallado, Fundamentals of Astrodynamics and
+    Applications, the zonal harmonics; docs/method.md, section 8). Its acceleration -grad U,
+    written as a vector:
 
         a = -3/2 mu J2 R^2 / r^4 [(1 - 5 (z/r)^2) r/r + 2 (z/r) e_z]
 
@@ -48,6 +54,13 @@ class J2:
     the components Betts (Practical Methods for Optimal Control, 2nd ed., low-thrust orbit
     transfer example) gives in equinoctial elements; docs/method.md derives them.
     The one runtime parameter is j2_r2 = J2 (R/DU)^2 (mu = 1).
+
+    The drift term of the Hamiltonian, (p^2/q^3) A.a with 1/r^4 = q^4/p^4 and
+    1 - ix^2 - iy^2 = 2 - s2:
+
+        (p^2/q^3) A.a = -3/2 j2_r2 q/(p^2 s2^2) [A_r (s2^2 - 12 xi^2)
+                                                  + 4 xi (2 A_t (ix cos L + iy sin L)
+                                                          + A_n (2 - s2))]
     """
 
     name = 'j2'
@@ -73,6 +86,21 @@ class J2:
         return (-1.5 * scale * (s2 ** 2 - 12.0 * xi ** 2),
                 -12.0 * scale * xi * (ix * cos_l + iy * sin_l),
                 -6.0 * scale * xi * (1.0 - ix ** 2 - iy ** 2))
+
+    @staticmethod
+    def drift(x, K, primer, parameters):
+        """Return lambda . dx/dK = (p^2/q^3) A.a under J2, A = primer (A_r, A_t, A_n)."""
+        (j2_r2,) = parameters
+        p, ex, ey, ix, iy, LK = x
+        a_r, a_t, a_n = primer
+        L = K + LK
+        cos_l, sin_l = hy.cos(L), hy.sin(L)
+        q = 1.0 + ex * cos_l + ey * sin_l
+        xi = ix * sin_l - iy * cos_l
+        s2 = 1.0 + ix ** 2 + iy ** 2
+        return (-1.5 * j2_r2 * q / (p ** 2 * s2 ** 2)
+                * (a_r * (s2 ** 2 - 12.0 * xi ** 2)
+                   + 4.0 * xi * (2.0 * a_t * (ix * cos_l + iy * sin_l) + a_n * (2.0 - s2))))
 
     @staticmethod
     def inertial(r, values):
