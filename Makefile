@@ -13,15 +13,15 @@ setup:
 test: setup
 	$(PYTHON) -m pytest test/ -q
 
-# The main job: build with colcon into out/ws, start the node as `ros2 run` would (executable
+# The main job: build both packages (lowthrust_interfaces, lowthrust_ros) with colcon into
+# out/ws (scripts/build.sh), start the node as `ros2 run` would (executable
 # and installed params file through the ament index), request the default transfer, print the
 # summary JSON, keep the node serving until Ctrl-C. `make run RUN_ARGS=--once` exits after
 # the first result (exit code 0 when it was solved). Build output goes to stderr.
 WS := out/ws
 run: setup
 	@mkdir -p $(WS) && touch out/AMENT_IGNORE  # ament_flake8 skips the build copies
-	@$(PYTHON) -m colcon --log-base $(WS)/log build --paths . --build-base $(WS)/build \
-		--install-base $(WS)/install 1>&2
+	@bash scripts/build.sh $(WS) 1>&2
 	@. $(WS)/install/setup.bash && $(WS)/install/lowthrust_ros/lib/lowthrust_ros/main_job $(RUN_ARGS)
 
 bench: setup

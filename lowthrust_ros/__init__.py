@@ -18,3 +18,6 @@ Interfaces, stated once (the README's "ROS 2 node" section has the commands):
   `header.stamp`.
 - Units: SI (m, rad, kg, s); JointTrajectory `time_from_start` is the time since departure.
 """
+
+PACKAGE = 'lowthrust_ros'
+"""The ament package name (its share directory, the `lib/<package>` of its executables)."""

@@ -3,6 +3,8 @@ Conversions between ROS 2 parameters / messages and lowthrust_core objects (the 
 
 - Parameters -> transfer: `transfer_dict` turns the flat dotted parameter values into the
   nested dict of the YAML schema that `lowthrust_core.parse` validates.
+- Typed request -> transfer: `request_transfer` reads a request's `transfer_yaml` and
+  `key=value` overrides with the core's YAML 1.2 reader, as the CLI reads a file and `--set`.
 - Profile -> messages: `control_profile`, `osculating_elements` (trajectory_msgs/
   JointTrajectory) and `trajectory` (nav_msgs/Path) from a `lowthrust_core` Profile (SI).
   Values are assigned as Python lists and ints (ROS_PYTHON_CHECK_FIELDS refuses numpy).
@@ -24,9 +26,15 @@ import json
 from builtin_interfaces.msg import Duration
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
-from lowthrust_core.spec import set_path
+from lowthrust_core.spec import read_yaml, set_path, SpecError
 from nav_msgs.msg import Path
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+LATCHED = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
+                     reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+"""QoS of the result topics, publishers and subscribers alike (a late subscriber gets the last)."""
 
 CONTROL_JOINTS = (('pitch', 'pitch_rad', 'rad'), ('yaw', 'yaw_rad', 'rad'),
                   ('throttle', 'throttle', '1'))
@@ -61,6 +69,40 @@ def transfer_dict(values):
     for name, value in values.items():
         if value is not None:
             set_path(data, name, value)
+    return data
+
+
+def request_transfer(transfer_yaml, overrides, configured):
+    """
+    Read the transfer of a typed request, as the CLI reads a file and its `--set` values.
+
+    :param transfer_yaml: a transfer in the YAML schema; empty: `configured`.
+    :param overrides: `dotted.key=value` strings, values read as YAML 1.2.
+    :param configured: the node's configured transfer dict (used when transfer_yaml is empty).
+    :return: the transfer dict, not yet validated (`lowthrust_core.parse` does that).
+    :raises SpecError: unreadable YAML (field ''), a malformed override (the override).
+    """
+    if transfer_yaml.strip():
+        try:
+            data = read_yaml(transfer_yaml)
+        except Exception as error:  # noqa: B902 (yaml errors and recursion on deep nesting)
+            first_line = str(error).strip().splitlines()[0] if str(error).strip() else ''
+            raise SpecError('transfer_yaml', f'is not valid YAML: {type(error).__name__} '
+                            f'{first_line}'.rstrip()) from None
+    else:
+        data = json.loads(json.dumps(configured))  # A deep copy.
+    if not isinstance(data, dict):
+        raise SpecError('transfer_yaml', f'must be a mapping, got {type(data).__name__}')
+    for override in overrides:
+        key, sep, text = override.partition('=')
+        if not sep or not key.strip():
+            raise SpecError(override, 'an override is written key.path=value')
+        try:
+            value = read_yaml(text)
+        except Exception as error:  # noqa: B902 (yaml errors)
+            raise SpecError(key.strip(), f'{text!r} is not a YAML value: '
+                            f'{type(error).__name__}') from None
+        set_path(data, key.strip(), value)
     return data
 
 

@@ -5,8 +5,9 @@ The main job: start the node as `ros2 run` does, request the default transfer, s
    (`get_package_prefix('lowthrust_ros')/lib/lowthrust_ros/optimiser`) and the installed
    params file (`get_package_share_directory('lowthrust_ros')/config/optimiser.yaml`), and
    start the node with `--ros-args --params-file <it>`.
-2. As a client, give the node's transfer a fresh `request_id`, trigger `~/optimise`, wait
-   for the latched results and print the summary JSON.
+2. As a client, send an OptimiseTransfer goal for the node's configured transfer (empty
+   `transfer_yaml`) under a fresh request id, print the feedback as progress lines on
+   stderr and the summary JSON of the result on stdout.
 3. Keep the node serving until Ctrl-C (then stop it with SIGINT and exit with its code), or
    with `--once` stop it right after the first result (exit 0 only if solved and the node
    exited 0).
@@ -22,11 +23,12 @@ import subprocess
 import sys
 
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
-from lowthrust_ros.request_client import new_request_id, OptimiserClient, summary
+from lowthrust_interfaces.action import OptimiseTransfer
+from lowthrust_ros import PACKAGE
+from lowthrust_ros.request_client import new_request_id, OptimiserClient, solve
 import rclpy
 from rclpy.signals import SignalHandlerOptions
 
-PACKAGE = 'lowthrust_ros'
 STOP_TIMEOUT_S = 20.0
 
 
@@ -52,16 +54,14 @@ def stop(process):
 
 
 def request_default(timeout):
-    """Request the node's configured transfer under a fresh id; return the Result or None."""
+    """Solve the node's configured transfer by the action; return (goal state, summary)."""
     context = rclpy.Context()
     rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
     client = OptimiserClient(context=context)
     try:
         client.wait_for_node(60.0)
-        response, result = client.request({}, new_request_id('main-job'), timeout)
-        if result is None:
-            print(f'refused: {response.message}', file=sys.stderr)
-        return result
+        goal = OptimiseTransfer.Goal(request_id=new_request_id('main-job'))
+        return solve(client, goal, timeout)
     finally:
         client.close()
         rclpy.try_shutdown(context=context)
@@ -79,10 +79,11 @@ def main(argv=None):
     print('starting: ' + ' '.join(command), file=sys.stderr, flush=True)
     process = subprocess.Popen(command)
     try:
-        result = request_default(args.timeout)
-        if result is not None:
-            print(json.dumps(summary(result), indent=2), flush=True)
-        solved = result is not None and result.state == 'succeeded'
+        state, values = request_default(args.timeout)
+        print(json.dumps(values, indent=2), flush=True)
+        solved = state == 'succeeded'
+        if not solved:
+            print(f'main_job: goal {state}: {values["message"]}', file=sys.stderr, flush=True)
         if args.once:
             code = stop(process)
             return code if (solved or code) else 1
@@ -90,7 +91,7 @@ def main(argv=None):
         return process.wait()
     except KeyboardInterrupt:
         return stop(process)
-    except TimeoutError as error:
+    except (TimeoutError, RuntimeError) as error:
         print(f'main_job: {error}', file=sys.stderr)
         stop(process)
         return 1

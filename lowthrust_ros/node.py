@@ -9,12 +9,20 @@ Run it (Jazzy), then poke it::
     ros2 service call /lowthrust_optimiser/optimise std_srvs/srv/Trigger
     ros2 topic echo --qos-durability transient_local --qos-reliability reliable \
         /lowthrust_optimiser/status
+    ros2 action send_goal /lowthrust_optimiser/optimise_transfer \
+        lowthrust_interfaces/action/OptimiseTransfer "{overrides: [revolutions=3.0]}" --feedback
+
+Requests: the typed interfaces (docs/ros-interfaces.md) `~/optimise_transfer` (action),
+`~/plan_transfer` and `~/validate_transfer` carry the transfer in the request; the
+parameters + `~/optimise` Trigger path solves the node's configured transfer. One solve at
+a time: a request while one runs is refused at once, naming the running request.
 
 Concurrency: everything ROS runs in one SingleThreadedExecutor thread. The solve runs in a
-separate worker process (`worker.SolverWorker`); `~/optimise` only hands it the request and
-answers at once. A timer on the executor thread collects the worker's progress and result
+separate worker process (`worker.SolverWorker`); requests only hand it the transfer and
+answer at once. A timer on the executor thread collects the worker's progress and result
 events and publishes them, so no callback ever waits for the solver and parameter
-services, `~/cancel` and status stay responsive during a long solve.
+services, `~/cancel` and status stay responsive during a long solve. The action's execute
+callback is a coroutine awaiting the job's future, which that timer completes.
 """
 
 from collections import OrderedDict
@@ -25,21 +33,26 @@ import sys
 import threading
 import time
 import traceback
+import uuid
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import lowthrust_core as lc
-from lowthrust_ros import conversions, parameters
+from lowthrust_interfaces.action import OptimiseTransfer
+from lowthrust_interfaces.srv import PlanTransfer, ValidateTransfer
+from lowthrust_ros import conversions, interfaces, parameters
+from lowthrust_ros.conversions import LATCHED
 from lowthrust_ros.worker import SolverWorker
 from nav_msgs.msg import Path
 from rcl_interfaces.msg import SetParametersResult
 import rclpy
+from rclpy.action import ActionServer, CancelResponse
 from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
                               ParameterException)
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
+from rclpy.task import Future
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
@@ -57,43 +70,64 @@ IDLE_RESTART_PERIOD_S = 5.0
 SOLVED_IDS_KEPT = 10000
 """How many request ids are remembered to refuse stale requests."""
 
-LATCHED = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
-                     reliability=ReliabilityPolicy.RELIABLE,
-                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
-"""QoS of every result topic: a subscriber that connects later gets the latest message."""
-
 
 @dataclass
 class Job:
-    """The solve in progress."""
+    """
+    The solve in progress.
+
+    :ivar goal: the ServerGoalHandle of an action goal (feedback goes to it), else None.
+    :ivar finished: Future that `_finish` completes with the goal's result, else None.
+
+    """
 
     request_id: str
     started: float
     sample_step_deg: float
     cancel_requested: float = None
+    goal: object = None
+    finished: Future = None
+
+
+class Refusal(Exception):
+    """A request that is not solved; `status` is busy or invalid, `field` the wrong key."""
+
+    def __init__(self, status, field, message):
+        super().__init__(message)
+        self.status = status
+        self.field = field
+        self.message = message
 
 
 class OptimiserNode(Node):
     """Serve optimal low-thrust transfers: parameters in, latched profiles and status out."""
 
-    def _warn_unknown_overrides(self):
+    def _warn_unknown_keys(self, params_files):
         """
         Log the params-file keys that match no parameter (rclpy drops them silently).
 
         A misspelt key (`spacecraft.thrust` for `spacecraft.thrust_n`) would otherwise leave
         the default in force without a word.
         """
-        declared = set(self._parameters)
-        unknown = sorted(name for name in getattr(self, '_parameter_overrides', {})
-                         if name not in declared and not name.startswith('qos_overrides.'))
+        unknown = set()
+        for path in params_files:
+            unknown.update(name for name in parameters.read_params_file(path)
+                           if not self.has_parameter(name)
+                           and not name.startswith('qos_overrides.'))
         if unknown:
-            self.get_logger().warning(
-                'params file keys that match no parameter were ignored: ' + ', '.join(unknown))
+            self.get_logger().warning('params file keys that match no parameter were '
+                                      'ignored: ' + ', '.join(sorted(unknown)))
 
-    def __init__(self, **kwargs):
+    def __init__(self, params_files=(), **kwargs):
+        """
+        Declare the parameters, start the worker, create the interfaces.
+
+        :param params_files: the `--params-file` paths the node was started with (checked
+            for keys that match no parameter).
+        """
         super().__init__(NODE_NAME, **kwargs)
         self._declared = parameters.declare(self, parameters.defaults())
-        self._warn_unknown_overrides()
+        self._warn_unknown_keys(params_files)
         self._refused_since_id = None
         self.add_on_set_parameters_callback(self._validate)
         self._control_pub = self.create_publisher(JointTrajectory, '~/control_profile',
@@ -112,6 +146,10 @@ class OptimiserNode(Node):
         self._worker.start()
         self.create_service(Trigger, '~/optimise', self._on_optimise)
         self.create_service(Trigger, '~/cancel', self._on_cancel)
+        self.create_service(PlanTransfer, '~/plan_transfer', self._on_plan)
+        self.create_service(ValidateTransfer, '~/validate_transfer', self._on_validate)
+        self._action = ActionServer(self, OptimiseTransfer, '~/optimise_transfer',
+                                    self._execute_goal, cancel_callback=self._on_cancel_goal)
         self.create_timer(POLL_PERIOD_S, self._poll_worker)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
         problem = self._check_transfer()
@@ -187,16 +225,60 @@ class OptimiserNode(Node):
             return f'{error.field}: {error.reason}'
         return None
 
-    # Services -----------------------------------------------------------------------------
+    # Requests -----------------------------------------------------------------------------
+
+    def _busy_message(self):
+        return (f'busy: solving request {self._job.request_id!r} for '
+                f'{time.monotonic() - self._job.started:.1f} s; cancel it or wait for '
+                'its result')
+
+    def _typed_request(self, request, sample_step_deg=0.0):
+        """
+        Check a typed request (transfer_yaml, overrides, request_id) and its sampling.
+
+        :return: (request id, validated transfer dict, sample step [deg]).
+        :raises Refusal: status invalid, naming the field.
+        """
+        request_id = request.request_id or (
+            f'{NODE_NAME}-{time.strftime("%Y%m%dT%H%M%SZ", time.gmtime())}'
+            f'-{uuid.uuid4().hex[:6]}')
+        if request_id in self._solved:
+            raise Refusal('invalid', 'request_id',
+                          f'invalid: request_id: {request_id!r} was already used '
+                          f'({self._solved[request_id]}); give a new one or leave it empty')
+        try:
+            data = conversions.request_transfer(request.transfer_yaml, request.overrides,
+                                                self._transfer())
+            transfer = lc.parse(data).as_dict()
+        except lc.SpecError as error:
+            raise Refusal('invalid', error.field,
+                          f'invalid: {error.field}: {error.reason}') from None
+        step = sample_step_deg or self.get_parameter('sample_step_deg').value
+        low, high = parameters.SAMPLE_STEP_RANGE_DEG
+        if not low <= step <= high:
+            raise Refusal('invalid', 'sample_step_deg',
+                          f'invalid: sample_step_deg: must be in [{low:g}, {high:g}] deg (0: '
+                          f"the node's default), got {step!r}")
+        return request_id, transfer, step
+
+    def _start(self, request_id, transfer, step_deg, goal=None):
+        """Hand a validated transfer to the worker; return the new Job."""
+        self._remember(request_id, 'solving')
+        if not self._worker.alive:
+            self._worker.restart()
+        self._worker.submit(request_id, transfer, step_deg)
+        self._job = Job(request_id, time.monotonic(), step_deg, goal=goal,
+                        finished=None if goal is None else Future())
+        self._publish_status('solving', request_id, 'solving', {'elapsed_s': 0.0})
+        self.get_logger().info(f'request {request_id!r} accepted')
+        return self._job
 
     def _on_optimise(self, request, response):
         """Start solving the transfer the parameters describe, or say why not (at once)."""
         del request
         response.success = False
         if self._job is not None:
-            response.message = (f'busy: solving request {self._job.request_id!r} for '
-                                f'{time.monotonic() - self._job.started:.1f} s; call '
-                                '~/cancel or wait for the result')
+            response.message = self._busy_message()
             return response
         request_id = self.get_parameter('request_id').value
         if not request_id:
@@ -220,17 +302,87 @@ class OptimiserNode(Node):
             return response
         step_deg = self.get_parameter('sample_step_deg').value
         transfer = spec.as_dict()
-        self._remember(request_id, 'solving')
-        if not self._worker.alive:
-            self._worker.restart()
-        self._worker.submit(request_id, transfer, step_deg)
-        self._job = Job(request_id, time.monotonic(), step_deg)
-        self._publish_status('solving', request_id, 'solving', {'elapsed_s': 0.0})
+        self._start(request_id, transfer, step_deg)
         response.success = True
         response.message = json.dumps({'request_id': request_id, 'transfer': transfer,
                                        'sample_step_deg': step_deg})
-        self.get_logger().info(f'request {request_id!r} accepted')
         return response
+
+    def _on_plan(self, request, response):
+        """PlanTransfer: validate and start the solve, answer at once (results latched)."""
+        try:
+            if self._job is not None:
+                raise Refusal('busy', '', self._busy_message())
+            request_id, transfer, step = self._typed_request(request)
+        except Refusal as refusal:
+            response.accepted = False
+            response.request_id = request.request_id
+            response.message = refusal.message
+            return response
+        self._start(request_id, transfer, step)
+        response.accepted = True
+        response.request_id = request_id
+        response.message = (f'solving {transfer["problem"]} transfer {transfer["name"]!r} '
+                            f'({transfer["revolutions"]:g} rev); results on the latched topics '
+                            f'under request id {request_id!r}')
+        return response
+
+    def _on_validate(self, request, response):
+        """ValidateTransfer: check the request as PlanTransfer would, without solving."""
+        try:
+            _, transfer, _ = self._typed_request(request)
+        except Refusal as refusal:
+            response.valid = False
+            response.field = refusal.field
+            response.message = refusal.message
+            return response
+        response.valid = True
+        response.field = ''
+        response.message = (f'valid: {transfer["problem"]} transfer {transfer["name"]!r}, '
+                            f'{transfer["revolutions"]:g} rev')
+        return response
+
+    async def _execute_goal(self, goal):
+        """
+        OptimiseTransfer: solve the goal's transfer, feedback at each continuation step.
+
+        A goal that cannot start (another solve runs, or the request is invalid) is aborted
+        at once with status busy or invalid. Otherwise the coroutine waits for the job's
+        future, which `_finish` completes, and ends the goal succeeded, canceled (cancel
+        requested through the action) or aborted.
+        """
+        try:
+            if self._job is not None:
+                raise Refusal('busy', '', self._busy_message())
+            request_id, transfer, step = self._typed_request(goal.request,
+                                                             goal.request.sample_step_deg)
+        except Refusal as refusal:
+            goal.abort()
+            self.get_logger().warning(f'goal refused: {refusal.message}')
+            return interfaces.result(goal.request.request_id, refusal.status, refusal.message,
+                                     {})
+        job = self._start(request_id, transfer, step, goal)
+        outcome, result = await job.finished
+        if outcome == 'succeeded':
+            goal.succeed()
+        elif outcome == 'cancelled' and goal.is_cancel_requested:
+            goal.canceled()
+        else:
+            goal.abort()
+        return result
+
+    def _on_cancel_goal(self, goal):
+        """Accept the cancel of the running goal (the solve stops within about 0.1 s)."""
+        if self._job is None or self._job.goal is None or (
+                bytes(self._job.goal.goal_id.uuid) != bytes(goal.goal_id.uuid)):
+            return CancelResponse.REJECT
+        self._cancel_job()
+        return CancelResponse.ACCEPT
+
+    def _cancel_job(self):
+        if self._job.cancel_requested is None:
+            self._job.cancel_requested = time.monotonic()
+            self._worker.cancel()
 
     def _on_cancel(self, request, response):
         """Stop the running solve; the status turns to cancelled when it has stopped."""
@@ -239,9 +391,7 @@ class OptimiserNode(Node):
             response.success = False
             response.message = 'idle: no solve is running'
             return response
-        if self._job.cancel_requested is None:
-            self._job.cancel_requested = time.monotonic()
-            self._worker.cancel()
+        self._cancel_job()
         response.success = True
         response.message = f'cancelling request {self._job.request_id!r}'
         return response
@@ -264,7 +414,7 @@ class OptimiserNode(Node):
                 self._worker.restart()
                 self._finish(self._job.request_id, 'failed',
                              'internal error while handling the result (see the node log)',
-                             {}, None)
+                             {}, None, status='error')
 
     def _handle_worker(self):
         for event in self._worker.poll():
@@ -273,6 +423,8 @@ class OptimiserNode(Node):
                 self.get_logger().info(f'solver worker ready (pid {payload[0]})')
             elif kind == 'progress' and self._job and payload[0] == self._job.request_id:
                 self._publish_status('solving', payload[0], 'solving', payload[1])
+                if self._job.goal is not None:
+                    self._job.goal.publish_feedback(interfaces.feedback(payload[1]))
             elif kind == 'done' and self._job and payload[0] == self._job.request_id:
                 self._finish(*payload)
         job = self._job
@@ -285,34 +437,47 @@ class OptimiserNode(Node):
                 outcome = 'cancelled' if job.cancel_requested else 'failed'
                 self._finish(job.request_id, outcome,
                              f'solver worker crashed (exit code {code}); it was restarted',
-                             {}, None)
+                             {}, None, status='crashed')
         elif job and job.cancel_requested and (
                 time.monotonic() - job.cancel_requested > CANCEL_GRACE_S):
             self._worker.restart()
             self._finish(job.request_id, 'cancelled',
                          f'the solve did not stop within {CANCEL_GRACE_S:g} s of the cancel; '
-                         'its worker was restarted', {}, None)
+                         'its worker was restarted', {}, None, status='cancelled')
 
-    def _finish(self, request_id, outcome, message, summary, profile):
-        """Publish the end of the current job: the results on success, then the status."""
-        elapsed = time.monotonic() - self._job.started
-        step = self._job.sample_step_deg
-        if outcome == 'failed' and self._job.cancel_requested is not None:
+    def _finish(self, request_id, outcome, message, summary, profile, status=None):
+        """
+        Publish the end of the current job: the results on success, then the status.
+
+        :param outcome: succeeded, failed or cancelled.
+        :param summary: the solver's summary (empty when the solve did not return).
+        :param status: the status of the action result when the summary has none.
+        """
+        job, self._job = self._job, None
+        elapsed = time.monotonic() - job.started
+        if outcome == 'failed' and job.cancel_requested is not None:
             # Stopped by the cancel, whatever the solver made of the interrupted propagation.
             outcome = 'cancelled'
-        self._job = None
         self._remember(request_id, outcome)
         values = {'elapsed_s': elapsed, **summary}
+        control = elements = None
         if outcome == 'succeeded':
             stamp = self.get_clock().now().to_msg()
-            self._control_pub.publish(conversions.control_profile(profile, request_id, stamp))
-            self._elements_pub.publish(
-                conversions.osculating_elements(profile, request_id, stamp))
+            control = conversions.control_profile(profile, request_id, stamp)
+            elements = conversions.osculating_elements(profile, request_id, stamp)
+            self._control_pub.publish(control)
+            self._elements_pub.publish(elements)
             self._path_pub.publish(conversions.trajectory(
                 profile, self.get_parameter('trajectory_frame_id').value, stamp))
             values.update({'result_stamp': conversions.stamp_text(stamp),
-                           'samples': len(profile), 'sample_step_deg': step})
+                           'samples': len(profile), 'sample_step_deg': job.sample_step_deg})
         self._publish_status(outcome, request_id, message, values)
+        if job.finished is not None:
+            status = summary.get('status') or status or (
+                'error' if 'error' in summary else outcome)
+            job.finished.set_result((outcome, interfaces.result(
+                request_id, status, message, {'state': outcome, **values}, control,
+                elements)))
         text = f'request {request_id!r} {outcome} after {elapsed:.2f} s: {message}'
         if outcome == 'succeeded':
             self.get_logger().info(text)
@@ -368,7 +533,7 @@ def main(args=None, stop=None):
     node = None
     code = 0
     try:
-        node = OptimiserNode()
+        node = OptimiserNode(parameters.params_files(sys.argv if args is None else args))
         executor.add_node(node)
         while not stop.is_set() and rclpy.ok():
             executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)

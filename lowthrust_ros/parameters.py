@@ -17,11 +17,11 @@ from dataclasses import dataclass
 import os
 
 from lowthrust_core import spec as core_spec
+from lowthrust_ros import PACKAGE
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.parameter import Parameter
 import yaml
 
-PACKAGE = 'lowthrust_ros'
 DEFAULT_PARAMS_FILE = 'optimiser.yaml'
 SAMPLE_STEP_RANGE_DEG = (0.01, 90.0)
 """Allowed sampling steps of the published profiles [deg of auxiliary longitude]."""
@@ -178,6 +178,19 @@ def default_params_file():
         pass
     return os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
                         'config', DEFAULT_PARAMS_FILE)
+
+
+def params_files(argv):
+    """Return the `--params-file` paths among the ROS arguments of a command line."""
+    paths, in_ros_args = [], False
+    for index, arg in enumerate(argv):
+        if arg == '--ros-args':
+            in_ros_args = True
+        elif arg == '--':
+            in_ros_args = False
+        elif in_ros_args and arg == '--params-file' and index + 1 < len(argv):
+            paths.append(argv[index + 1])
+    return paths
 
 
 def read_params_file(path):

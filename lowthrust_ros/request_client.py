@@ -1,18 +1,23 @@
 """
 A client of the optimiser node, and the `request` executable built on it.
 
-`OptimiserClient` sets the transfer parameters and `request_id` all-or-nothing, triggers
-`~/optimise`, and collects the latched result topics, matching them to the request: the two
-JointTrajectory messages by `header.frame_id` (the request id), the Path by the shared
-`header.stamp` (the status value `result_stamp`). Its executor spins in a thread of its own,
-so the blocking methods may be called from the main thread.
+`OptimiserClient` speaks every interface of the node: the OptimiseTransfer action
+(`optimise_transfer`, `send_goal`, `goal_result`, `cancel_goal`), the PlanTransfer and
+ValidateTransfer services (`plan`, `validate`), and the parameters + Trigger path (sets the
+transfer parameters and `request_id` all-or-nothing, triggers `~/optimise`). It collects the
+latched result topics, matching them to the request: the two JointTrajectory messages by
+`header.frame_id` (the request id), the Path by the shared `header.stamp` (the status value
+`result_stamp`). Its executor spins in a thread of its own, so the blocking methods may be
+called from the main thread.
 
 Usage (against a running node)::
 
-    ros2 run lowthrust_ros request [--transfer FILE.yaml] [--set revolutions=3 ...]
-        [--request-id ID] [--timeout S]
+    ros2 run lowthrust_ros request [--transfer FILE.yaml] [--set revolutions=3.0 ...]
+        [--request-id ID] [--sample-step-deg DEG] [--timeout S]
 
-prints the summary JSON of the result and exits 0 when the transfer was solved.
+sends an OptimiseTransfer goal (the transfer file's text and the `--set` values as
+overrides, read by the node as the CLI reads them), prints the feedback as progress lines
+on stderr and the summary JSON of the result on stdout, and exits 0 when it was solved.
 """
 
 import argparse
@@ -23,25 +28,28 @@ import threading
 import time
 import uuid
 
+from action_msgs.msg import GoalStatus
 from diagnostic_msgs.msg import DiagnosticStatus
+from lowthrust_core.spec import read_yaml
+from lowthrust_interfaces.action import OptimiseTransfer
+from lowthrust_interfaces.srv import PlanTransfer, ValidateTransfer
 from lowthrust_ros import conversions, parameters
+from lowthrust_ros.conversions import LATCHED
 from nav_msgs.msg import Path
 import rclpy
+from rclpy.action import ActionClient
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
-import yaml
 
 NODE = '/lowthrust_optimiser'
 TERMINAL_STATES = ('succeeded', 'failed', 'cancelled')
-LATCHED = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
-                     reliability=ReliabilityPolicy.RELIABLE,
-                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
-"""Subscriber QoS of the result topics (TRANSIENT_LOCAL: receive the latest result)."""
+GOAL_STATES = {GoalStatus.STATUS_SUCCEEDED: 'succeeded', GoalStatus.STATUS_CANCELED: 'canceled',
+               GoalStatus.STATUS_ABORTED: 'aborted'}
+"""Names of the terminal goal states (action_msgs/GoalStatus)."""
 TOPICS = (('control_profile', JointTrajectory), ('osculating_elements', JointTrajectory),
           ('trajectory', Path), ('status', DiagnosticStatus))
 
@@ -77,9 +85,14 @@ class OptimiserClient:
         self.node_name = node_name
         self.node = rclpy.create_node(client_name or f'lowthrust_client_{uuid.uuid4().hex[:8]}',
                                       context=context)
-        self._parameters = AsyncParameterClient(self.node, node_name)
+        self._parameter_client = AsyncParameterClient(self.node, node_name)
         self._optimise = self.node.create_client(Trigger, f'{node_name}/optimise')
         self._cancel = self.node.create_client(Trigger, f'{node_name}/cancel')
+        self._plan = self.node.create_client(PlanTransfer, f'{node_name}/plan_transfer')
+        self._validate = self.node.create_client(ValidateTransfer,
+                                                 f'{node_name}/validate_transfer')
+        self._action = ActionClient(self.node, OptimiseTransfer,
+                                    f'{node_name}/optimise_transfer')
         self._condition = threading.Condition()
         self.latest = {}
         self.statuses = []
@@ -114,15 +127,44 @@ class OptimiserClient:
             raise TimeoutError(f'no answer within {timeout} s')
         return future.result()
 
+    def _wait_in_spin_thread(self, start, timeout):
+        """
+        Call start() -> Future in the spin thread, wait here for that future's result.
+
+        The *_async calls of rclpy's ActionClient race with a spin in another thread (an
+        answer taken before the request is registered is dropped and the future never
+        completes: ros2/rclpy issue 1123), so they are made from the spin thread itself.
+        """
+        done = threading.Event()
+        box = {}
+
+        def run():
+            try:
+                future = start()
+            except Exception as error:  # noqa: B902 (handed to the calling thread)
+                box['error'] = error
+                done.set()
+                return
+            future.add_done_callback(lambda f: (box.setdefault('future', f), done.set()))
+
+        self._executor.create_task(run)
+        if not done.wait(timeout):
+            raise TimeoutError(f'no answer within {timeout} s')
+        if 'error' in box:
+            raise box['error']
+        return box['future'].result()
+
     # Node discovery and services ---------------------------------------------------------
 
     def wait_for_node(self, timeout=30.0):
-        """Wait until the node's parameter and Trigger services are there."""
+        """Wait until the node's action server and its services are there."""
         deadline = time.monotonic() + timeout
-        for client in (self._optimise, self._cancel):
+        for client in (self._optimise, self._cancel, self._plan, self._validate):
             if not client.wait_for_service(max(0.0, deadline - time.monotonic())):
                 raise TimeoutError(f'{client.srv_name} did not appear within {timeout} s')
-        if not self._parameters.wait_for_services(max(0.0, deadline - time.monotonic())):
+        if not self._action.wait_for_server(max(0.0, deadline - time.monotonic())):
+            raise TimeoutError(f'{self.node_name}/optimise_transfer did not appear')
+        if not self._parameter_client.wait_for_services(max(0.0, deadline - time.monotonic())):
             raise TimeoutError(f'parameter services of {self.node_name} did not appear')
 
     def optimise(self, timeout=10.0):
@@ -133,17 +175,58 @@ class OptimiserClient:
         """Call ~/cancel; return the Trigger response."""
         return self._wait(self._cancel.call_async(Trigger.Request()), timeout)
 
+    def plan(self, transfer_yaml='', overrides=(), request_id='', timeout=10.0):
+        """Call ~/plan_transfer; return the response (accepted, request_id, message)."""
+        request = PlanTransfer.Request(transfer_yaml=transfer_yaml, overrides=list(overrides),
+                                       request_id=request_id)
+        return self._wait(self._plan.call_async(request), timeout)
+
+    def validate(self, transfer_yaml='', overrides=(), request_id='', timeout=10.0):
+        """Call ~/validate_transfer; return the response (valid, field, message)."""
+        request = ValidateTransfer.Request(transfer_yaml=transfer_yaml,
+                                           overrides=list(overrides), request_id=request_id)
+        return self._wait(self._validate.call_async(request), timeout)
+
+    # Action ---------------------------------------------------------------------------------
+
+    def send_goal(self, goal, feedback=None, timeout=10.0):
+        """
+        Send an OptimiseTransfer goal; return its ClientGoalHandle once the node answered.
+
+        :param goal: OptimiseTransfer.Goal.
+        :param feedback: callable(OptimiseTransfer.Feedback), called from the spin thread.
+        """
+        callback = None if feedback is None else (lambda msg: feedback(msg.feedback))
+        return self._wait_in_spin_thread(
+            lambda: self._action.send_goal_async(goal, feedback_callback=callback), timeout)
+
+    def goal_result(self, handle, timeout=600.0):
+        """Wait for the end of a goal; return (state name, OptimiseTransfer.Result)."""
+        response = self._wait_in_spin_thread(handle.get_result_async, timeout)
+        return GOAL_STATES.get(response.status, str(response.status)), response.result
+
+    def cancel_goal(self, handle, timeout=10.0):
+        """Ask the node to cancel a goal; return the CancelGoal response."""
+        return self._wait_in_spin_thread(handle.cancel_goal_async, timeout)
+
+    def optimise_transfer(self, goal, feedback=None, timeout=600.0):
+        """Send a goal and wait for its end; return (state name, OptimiseTransfer.Result)."""
+        handle = self.send_goal(goal, feedback)
+        if not handle.accepted:
+            raise RuntimeError('the node rejected the goal')
+        return self.goal_result(handle, timeout)
+
     # Parameters -----------------------------------------------------------------------------
 
     def set_atomically(self, values, timeout=10.0):
         """Set {name: value} all-or-nothing; return the SetParametersResult."""
         params = [Parameter(name, value=value) for name, value in values.items()]
-        return self._wait(self._parameters.set_parameters_atomically(params), timeout).result
+        return self._wait(self._parameter_client.set_parameters_atomically(params), timeout).result
 
     def get(self, names, timeout=10.0):
         """{name: value} of the node's parameters `names`."""
         names = list(names)
-        response = self._wait(self._parameters.get_parameters(names), timeout)
+        response = self._wait(self._parameter_client.get_parameters(names), timeout)
         if len(response.values) != len(names):
             raise KeyError(f'not all of {names} are set on {self.node_name}')
         return {name: parameter_value_to_python(value)
@@ -151,12 +234,12 @@ class OptimiserClient:
 
     def describe(self, names, timeout=10.0):
         """{name: ParameterDescriptor} of the node's parameters `names`."""
-        response = self._wait(self._parameters.describe_parameters(list(names)), timeout)
+        response = self._wait(self._parameter_client.describe_parameters(list(names)), timeout)
         return {descriptor.name: descriptor for descriptor in response.descriptors}
 
     def list_parameters(self, timeout=10.0):
         """Names of all the node's parameters."""
-        response = self._wait(self._parameters.list_parameters(), timeout)
+        response = self._wait(self._parameter_client.list_parameters(), timeout)
         return list(response.result.names)
 
     # Results --------------------------------------------------------------------------------
@@ -249,18 +332,36 @@ def transfer_values(path=None, settings=()):
     values = {}
     if path:
         with open(path, encoding='utf-8') as stream:
-            values.update(parameters.flatten(yaml.safe_load(stream) or {}))
+            values.update(parameters.flatten(read_yaml(stream) or {}))
     for setting in settings:
         key, sep, text = setting.partition('=')
         if not sep:
             raise SystemExit(f'--set takes key=value, got {setting!r}')
-        values[key.strip()] = yaml.safe_load(text)
+        values[key.strip()] = read_yaml(text)
     return values
 
 
 def new_request_id(prefix='request'):
     """Make a fresh request id: prefix, UTC time, random suffix."""
     return f'{prefix}-{time.strftime("%Y%m%dT%H%M%SZ", time.gmtime())}-{uuid.uuid4().hex[:6]}'
+
+
+def progress_line(feedback):
+    """Format one OptimiseTransfer feedback as a progress line."""
+    return (f'progress: {feedback.stage or "solve"} tau {feedback.tau:.4f} residual '
+            f'{feedback.max_residual:.3e} elapsed {feedback.elapsed_s:.1f} s')
+
+
+def solve(client, goal, timeout, stream=sys.stderr):
+    """
+    Send an OptimiseTransfer goal, print its feedback lines to `stream`, wait for the end.
+
+    :return: (goal state name, result summary dict from `summary_json`).
+    """
+    state, result = client.optimise_transfer(
+        goal, lambda feedback: print(progress_line(feedback), file=stream, flush=True),
+        timeout)
+    return state, json.loads(result.summary_json)
 
 
 def main(argv=None):
@@ -270,22 +371,35 @@ def main(argv=None):
     parser.add_argument('--transfer', help='transfer YAML file (lowthrust_core schema); '
                         'without it the node solves the transfer it has')
     parser.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
-                        help='set one transfer parameter, e.g. revolutions=3.0')
-    parser.add_argument('--request-id', help='request id (default: a fresh one)')
+                        help='change one transfer key, e.g. solver.residual_tolerance=1e-12 '
+                        '(YAML 1.2 values, as the CLI)')
+    parser.add_argument('--request-id', default='', help='request id (default: the node '
+                        'makes a fresh one)')
+    parser.add_argument('--sample-step-deg', type=float, default=0.0,
+                        help="profile sampling [deg] (default: the node's)")
     parser.add_argument('--timeout', type=float, default=600.0, help='[s]')
     args = parser.parse_args(rclpy.utilities.remove_ros_args(argv or sys.argv)[1:])
+    transfer_yaml = ''
+    if args.transfer:
+        try:
+            with open(args.transfer, encoding='utf-8') as stream:
+                transfer_yaml = stream.read()
+        except (OSError, UnicodeDecodeError) as error:
+            print(f'request: {args.transfer}: {error}', file=sys.stderr)
+            return 2
+    goal = OptimiseTransfer.Goal(transfer_yaml=transfer_yaml, overrides=args.set,
+                                 request_id=args.request_id,
+                                 sample_step_deg=args.sample_step_deg)
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     client = OptimiserClient(args.node)
     try:
         client.wait_for_node()
-        response, result = client.request(transfer_values(args.transfer, args.set),
-                                          args.request_id or new_request_id(), args.timeout)
-        if result is None:
-            print(f'refused: {response.message}', file=sys.stderr)
-            return 1
-        print(json.dumps(summary(result), indent=2))
-        return 0 if result.state == 'succeeded' else 1
-    except TimeoutError as error:
+        state, values = solve(client, goal, args.timeout)
+        print(json.dumps(values, indent=2))
+        if state != 'succeeded':
+            print(f'request: goal {state}: {values["message"]}', file=sys.stderr)
+        return 0 if state == 'succeeded' else 1
+    except (TimeoutError, RuntimeError) as error:
         print(f'request: {error}', file=sys.stderr)
         return 1
     finally:

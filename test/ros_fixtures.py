@@ -1,8 +1,10 @@
 """
 Fixtures of the ROS 2 integration tests: a colcon-built workspace, nodes, clients.
 
-- `ros_install` (session): builds the package with colcon into a temporary workspace once,
-  and gives the environment that sourcing its `install/setup.bash` gives.
+- `ros_install` (session): builds both packages (lowthrust_interfaces, lowthrust_ros) with
+  colcon into a temporary workspace once (scripts/build.sh, as `make run` does), gives the
+  environment that sourcing its `install/setup.bash` gives, and makes the generated
+  interfaces importable in the test process (`RosInstall.import_interfaces`).
 - `OptimiserProcess`: the `optimiser` executable resolved through the ament index exactly
   as `ros2 run lowthrust_ros optimiser` does, started as a subprocess with the installed
   params file, in a domain id of its own (ros-domain-coordinator), with localhost
@@ -11,6 +13,8 @@ Fixtures of the ROS 2 integration tests: a colcon-built workspace, nodes, client
 """
 
 import contextlib
+import ctypes
+import glob
 import os
 import signal
 import subprocess
@@ -18,12 +22,12 @@ import sys
 import time
 
 import domain_coordinator
+from lowthrust_ros import PACKAGE
 import pytest
 import rclpy
 from rclpy.signals import SignalHandlerOptions
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-PACKAGE = 'lowthrust_ros'
 ROS_ENV = {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', 'ROS_PYTHON_CHECK_FIELDS': '1'}
 
 
@@ -51,12 +55,10 @@ class RosInstall:
         self.env = None
 
     def build(self):
-        """Run `colcon build` of this repository into the workspace (raises on failure)."""
-        command = [sys.executable, '-m', 'colcon', '--log-base', os.path.join(self.root, 'log'),
-                   'build', '--paths', REPO, '--build-base', os.path.join(self.root, 'build'),
-                   '--install-base', self.install]
+        """Build both packages into the workspace with scripts/build.sh (raises on failure)."""
+        command = ['bash', os.path.join(REPO, 'scripts', 'build.sh'), self.root]
         done = subprocess.run(command, cwd=self.root, capture_output=True, text=True,
-                              timeout=600)
+                              timeout=900, env=dict(os.environ, PYTHON=sys.executable))
         assert done.returncode == 0, done.stdout + done.stderr
         setup = os.path.join(self.install, 'setup.bash')
         dump = subprocess.run(['bash', '-c', f'. "{setup}" && env -0'], capture_output=True,
@@ -64,6 +66,33 @@ class RosInstall:
         self.env = dict(item.split('=', 1) for item in dump.stdout.decode().split('\0')
                         if '=' in item)
         self.env.update(ROS_ENV)
+
+    def import_interfaces(self):
+        """
+        Make lowthrust_interfaces importable here, as sourcing install/setup.bash would.
+
+        The test process started before the build, so its sys.path and its dynamic loader
+        path lack the install: the Python package is put on sys.path, and the generated
+        libraries are loaded by path (global symbols) so that the Python extensions find
+        them by name; LD_LIBRARY_PATH is set for the type support that rosidl looks up at
+        run time.
+        """
+        prefix = os.path.join(self.install, 'lowthrust_interfaces')
+        sys.path.insert(0, glob.glob(os.path.join(prefix, 'lib', 'python3*',
+                                                  'site-packages'))[0])
+        library_dir = os.path.join(prefix, 'lib')
+        os.environ['LD_LIBRARY_PATH'] = os.pathsep.join(
+            filter(None, [library_dir, os.environ.get('LD_LIBRARY_PATH')]))
+        pending = sorted(glob.glob(os.path.join(library_dir, 'lib*.so')))
+        while pending:  # In dependency order, by retrying those whose dependencies are missing.
+            failed = []
+            for path in pending:
+                try:
+                    ctypes.CDLL(path, mode=ctypes.RTLD_GLOBAL)
+                except OSError:
+                    failed.append(path)
+            assert len(failed) < len(pending), f'cannot load {failed}'
+            pending = failed
 
     def resolve(self):
         """Resolve (executable, params file) through the ament index of the install."""
@@ -82,6 +111,7 @@ def ros_install(tmp_path_factory):
     os.environ.update(ROS_ENV)  # The test process is a ROS participant too.
     install = RosInstall(str(tmp_path_factory.mktemp('ros_ws')))
     install.build()
+    install.import_interfaces()
     return install
 
 

@@ -1,11 +1,13 @@
 """
 Integration tests of the lowthrust_optimiser node over DDS (issue 4's acceptance points).
 
-The package is built with colcon into a temporary workspace once (`ros_install`); the
+The packages are built with colcon into a temporary workspace once (`ros_install`); the
 `optimiser` executable is resolved through the ament index as `ros2 run` does and started
-with the installed params file. Most tests share one node process (`node`), in order; the
-shutdown and main-job tests start their own, each in a domain id of its own. Measured
-numbers are printed (`pytest -s`) as lines starting with MEASURED.
+with the installed params file. The request client is imported inside the tests: it needs
+lowthrust_interfaces, importable once `ros_install` has built it. Most tests share one node
+process (`node`), in order; the shutdown and main-job tests start their own, each in a
+domain id of its own. Measured numbers are printed (`pytest -s`) as lines starting with
+MEASURED. The typed interfaces are tested in test_ros_interfaces.py.
 """
 
 import json
@@ -19,12 +21,13 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import domain_coordinator
 from lowthrust_core.spec import SOLVER_DEFAULTS, SOLVER_LIMITS
 from lowthrust_ros import conversions
-from lowthrust_ros.request_client import OptimiserClient, transfer_values
 from nav_msgs.msg import Path
 import pytest
 from rcl_interfaces.msg import ParameterType
 from ros_fixtures import optimiser_process, ros_install  # noqa: F401 (fixture)
 from trajectory_msgs.msg import JointTrajectory
+
+pytestmark = pytest.mark.ros
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 RADIUS_M = 6371.0e3
@@ -202,6 +205,7 @@ def test_short_transfer_publishes_the_four_latched_topics(node):
 
 
 def test_a_late_subscriber_receives_the_latched_result(node):
+    from lowthrust_ros.request_client import OptimiserClient
     late = OptimiserClient(context=node.context)
     try:
         result = late.wait_for_result('short-1', timeout=10.0)
@@ -390,6 +394,7 @@ def test_twenty_bad_or_infeasible_requests_then_a_good_one(node):
 
 def test_constant_thrust_fuel_optimal_transfer(node):
     """The seed fuel-optimal case (10 revolutions, 3 N): bang-bang throttle, mass in kg."""
+    from lowthrust_ros.request_client import transfer_values
     client = node.client
     values = transfer_values(os.path.join(REPO, 'config', 'transfers', 'seed_ot_10rev.yaml'))
     assert isinstance(values['revolutions'], int)  # The node takes it as a double.
