@@ -30,10 +30,9 @@ import uuid
 
 from action_msgs.msg import GoalStatus
 from diagnostic_msgs.msg import DiagnosticStatus
-from lowthrust_core.spec import read_yaml
 from lowthrust_interfaces.action import OptimiseTransfer
 from lowthrust_interfaces.srv import PlanTransfer, ValidateTransfer
-from lowthrust_ros import conversions, parameters
+from lowthrust_ros import conversions
 from lowthrust_ros.conversions import LATCHED
 from nav_msgs.msg import Path
 import rclpy
@@ -316,29 +315,6 @@ class OptimiserClient:
         if not response.success:
             return response, None
         return response, self.wait_for_result(request_id, timeout)
-
-
-def summary(result):
-    """Return the summary JSON of a result: the status values and the request id."""
-    values = {key: value for key, value in result.values.items()
-              if key not in ('worker_pid', 'status_message')}
-    values['state'] = result.state
-    values['request_id'] = result.request_id
-    return values
-
-
-def transfer_values(path=None, settings=()):
-    """Read flat parameter values from a transfer YAML file and `key=value` settings."""
-    values = {}
-    if path:
-        with open(path, encoding='utf-8') as stream:
-            values.update(parameters.flatten(read_yaml(stream) or {}))
-    for setting in settings:
-        key, sep, text = setting.partition('=')
-        if not sep:
-            raise SystemExit(f'--set takes key=value, got {setting!r}')
-        values[key.strip()] = read_yaml(text)
-    return values
 
 
 def new_request_id(prefix='request'):

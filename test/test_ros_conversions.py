@@ -177,6 +177,8 @@ def test_worker_request_succeeds_with_progress_and_profile():
 def test_worker_request_cancelled_and_failed_are_results():
     cancelled = solve_request('w-2', short_transfer(), 10.0, lambda event: None, lambda: True)
     assert cancelled[2] == 'cancelled' and cancelled[5] is None
+    assert cancelled[4]['status'] == 'cancelled' and cancelled[4]['converged'] is False
+    assert cancelled[4]['revolutions'] == 3.0 and cancelled[4]['propagations'] == 0
     broken = dict(short_transfer(), revolutions=-1.0)
     failed = solve_request('w-3', broken, 10.0, lambda event: None, lambda: False)
     assert failed[2] == 'failed' and 'revolutions' in failed[3]
@@ -188,3 +190,38 @@ def test_parameter_types_map_to_ros_types():
     assert parameters.BY_NAME['solver.max_newton_iterations'].ros_type == (
         Parameter.Type.INTEGER)
     assert parameters.BY_NAME['problem'].ros_type == Parameter.Type.STRING
+
+
+def test_request_transfer_reads_the_file_and_overrides_as_the_cli():
+    with open(SEED, encoding='utf-8') as stream:
+        text = stream.read()
+    overrides = ['solver.residual_tolerance=1e-12', 'revolutions=3', 'spacecraft.isp_s=2e3']
+    data = conversions.request_transfer(text, overrides, configured={})
+    assert data['solver']['residual_tolerance'] == 1e-12  # YAML 1.2: a number, not a string.
+    assert data['revolutions'] == 3 and data['spacecraft']['isp_s'] == 2000.0
+    assert lc.parse(data).as_dict() == lc.load(SEED, overrides).as_dict()
+
+    configured = lc.load(SEED).as_dict()
+    changed = conversions.request_transfer('', ['revolutions=3.0'], configured)
+    assert changed['revolutions'] == 3.0 and configured['revolutions'] == 20.0  # A copy.
+
+
+@pytest.mark.parametrize('text, overrides, field', [
+    ('revolutions: [3', (), 'transfer_yaml'),
+    ('[1, 2]', (), 'transfer_yaml'),
+    ('"just text"', (), 'transfer_yaml'),
+    ('', ('revolutions',), 'revolutions'),
+    ('', ('=3.0',), '=3.0'),
+    ('', ('revolutions.turns=3',), 'revolutions'),
+    ('', ('name=[unclosed',), 'name'),
+])
+def test_request_transfer_refusals_name_the_field(text, overrides, field):
+    with pytest.raises(lc.SpecError) as error:
+        conversions.request_transfer(text, overrides, {'revolutions': 20.0})
+    assert error.value.field == field
+
+
+def test_params_files_are_read_from_the_ros_arguments():
+    argv = ['optimiser', '--params-file', 'not-ros.yaml', '--ros-args', '--params-file',
+            'a.yaml', '-p', 'x:=1', '--params-file', 'b.yaml', '--', '--params-file', 'c.yaml']
+    assert parameters.params_files(argv) == ['a.yaml', 'b.yaml']

@@ -19,8 +19,8 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import domain_coordinator
-from lowthrust_core.spec import SOLVER_DEFAULTS, SOLVER_LIMITS
-from lowthrust_ros import conversions
+from lowthrust_core.spec import read_yaml, SOLVER_DEFAULTS, SOLVER_LIMITS
+from lowthrust_ros import conversions, parameters
 from nav_msgs.msg import Path
 import pytest
 from rcl_interfaces.msg import ParameterType
@@ -394,9 +394,9 @@ def test_twenty_bad_or_infeasible_requests_then_a_good_one(node):
 
 def test_constant_thrust_fuel_optimal_transfer(node):
     """The seed fuel-optimal case (10 revolutions, 3 N): bang-bang throttle, mass in kg."""
-    from lowthrust_ros.request_client import transfer_values
     client = node.client
-    values = transfer_values(os.path.join(REPO, 'config', 'transfers', 'seed_ot_10rev.yaml'))
+    with open(os.path.join(REPO, 'config', 'transfers', 'seed_ot_10rev.yaml')) as stream:
+        values = parameters.flatten(read_yaml(stream))
     assert isinstance(values['revolutions'], int)  # The node takes it as a double.
     started = time.monotonic()
     response, result = client.request({**values, 'sample_step_deg': 2.0}, 'ot-10rev', 300.0)
