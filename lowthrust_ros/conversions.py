@@ -72,6 +72,11 @@ def transfer_dict(values):
     return data
 
 
+def one_line(text):
+    """Escape the line breaks of a message (a refusal is one line, whatever it echoes)."""
+    return text.replace('\r', '\\r').replace('\n', '\\n')
+
+
 def request_transfer(transfer_yaml, overrides, configured):
     """
     Read the transfer of a typed request, as the CLI reads a file and its `--set` values.
@@ -93,10 +98,11 @@ def request_transfer(transfer_yaml, overrides, configured):
         data = json.loads(json.dumps(configured))  # A deep copy.
     if not isinstance(data, dict):
         raise SpecError('transfer_yaml', f'must be a mapping, got {type(data).__name__}')
-    for override in overrides:
+    for index, override in enumerate(overrides):
         key, sep, text = override.partition('=')
         if not sep or not key.strip():
-            raise SpecError(override, 'an override is written key.path=value')
+            raise SpecError(f'overrides[{index}]',
+                            f'{override!r} is not written key.path=value')
         try:
             value = read_yaml(text)
         except Exception as error:  # noqa: B902 (yaml errors)

@@ -93,6 +93,7 @@ class Refusal(Exception):
     """A request that is not solved; `status` is busy or invalid, `field` the wrong key."""
 
     def __init__(self, status, field, message):
+        message = conversions.one_line(message)
         super().__init__(message)
         self.status = status
         self.field = field
@@ -181,6 +182,7 @@ class OptimiserNode(Node):
             coerced.append(parameter)
         result = self._checked_set(coerced)
         if not result.successful:
+            result.reason = conversions.one_line(result.reason)
             self._refused_since_id = result.reason
         elif any(parameter.name == 'request_id' for parameter in coerced):
             self._refused_since_id = None
@@ -253,6 +255,10 @@ class OptimiserNode(Node):
         except lc.SpecError as error:
             raise Refusal('invalid', error.field,
                           f'invalid: {error.field}: {error.reason}') from None
+        except Exception as error:  # noqa: B902 (a reader defect must not end the node)
+            self.get_logger().error('reading a request failed:\n' + traceback.format_exc())
+            raise Refusal('invalid', '', f'invalid: the transfer could not be read '
+                          f'({type(error).__name__}: {error})') from None
         step = sample_step_deg or self.get_parameter('sample_step_deg').value
         low, high = parameters.SAMPLE_STEP_RANGE_DEG
         if not low <= step <= high:

@@ -210,8 +210,8 @@ def test_request_transfer_reads_the_file_and_overrides_as_the_cli():
     ('revolutions: [3', (), 'transfer_yaml'),
     ('[1, 2]', (), 'transfer_yaml'),
     ('"just text"', (), 'transfer_yaml'),
-    ('', ('revolutions',), 'revolutions'),
-    ('', ('=3.0',), '=3.0'),
+    ('', ('revolutions',), 'overrides[0]'),
+    ('', ('revolutions=3.0', '=3.0'), 'overrides[1]'),
     ('', ('revolutions.turns=3',), 'revolutions'),
     ('', ('name=[unclosed',), 'name'),
 ])

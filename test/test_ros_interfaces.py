@@ -192,7 +192,7 @@ BAD_REQUESTS = [
     ({'transfer_yaml': 'revolutions: [3.0'}, 'transfer_yaml'),
     ({'transfer_yaml': '- a list\n- not a transfer\n'}, 'transfer_yaml'),
     ({'transfer_yaml': 'problem: power_limited\nrevolutions: 3.0\n'}, 'initial_orbit'),
-    ({'overrides': ['revolutions']}, 'revolutions'),
+    ({'overrides': ['revolutions=3.0', 'revolutions']}, 'overrides[1]'),
     ({'request_id': 'action-1'}, 'request_id'),
 ]
 """(request fields, the field the refusal must name)."""
