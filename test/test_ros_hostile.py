@@ -85,7 +85,7 @@ def dump(value):
 
 @st.composite
 def mutated_seed(draw):
-    """The seed file with a few keys replaced, deleted or added."""
+    """Draw the seed file with a few keys replaced, deleted or added."""
     from lowthrust_core.spec import set_path, SpecError
     data = yaml.safe_load(SEED_TEXT)
     for _ in range(draw(st.integers(1, 3))):
@@ -149,7 +149,7 @@ def assert_serves_a_good_goal(node, request_id):
 
 @pytest.fixture(scope='module')
 def tally():
-    """Counts of the outcomes of the generated requests, per interface, printed at the end."""
+    """Count the outcomes of the generated requests, per interface; print them at the end."""
     counts = {}
     yield counts
     measured('generated requests: outcomes per interface', counts)
