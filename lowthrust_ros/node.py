@@ -267,6 +267,12 @@ class OptimiserNode(Node):
                           f"the node's default), got {step!r}")
         return request_id, transfer, step
 
+    def _startable(self, request, sample_step_deg=0.0):
+        """Check that no solve runs, then the request (`_typed_request`); raise Refusal."""
+        if self._job is not None:
+            raise Refusal('busy', '', self._busy_message())
+        return self._typed_request(request, sample_step_deg)
+
     def _start(self, request_id, transfer, step_deg, goal=None):
         """Hand a validated transfer to the worker; return the new Job."""
         self._remember(request_id, 'solving')
@@ -317,9 +323,7 @@ class OptimiserNode(Node):
     def _on_plan(self, request, response):
         """PlanTransfer: validate and start the solve, answer at once (results latched)."""
         try:
-            if self._job is not None:
-                raise Refusal('busy', '', self._busy_message())
-            request_id, transfer, step = self._typed_request(request)
+            request_id, transfer, step = self._startable(request)
         except Refusal as refusal:
             response.accepted = False
             response.request_id = request.request_id
@@ -358,10 +362,8 @@ class OptimiserNode(Node):
         requested through the action) or aborted.
         """
         try:
-            if self._job is not None:
-                raise Refusal('busy', '', self._busy_message())
-            request_id, transfer, step = self._typed_request(goal.request,
-                                                             goal.request.sample_step_deg)
+            request_id, transfer, step = self._startable(goal.request,
+                                                         goal.request.sample_step_deg)
         except Refusal as refusal:
             goal.abort()
             self.get_logger().warning(f'goal refused: {refusal.message}')

@@ -160,6 +160,17 @@ class OptimiserProcess:
         self._log.close()
 
 
+def module_node(name):
+    """Make a module-scoped fixture: one OptimiserProcess for the tests of a module."""
+    @pytest.fixture(scope='module')
+    def node(ros_install, tmp_path_factory):
+        log = tmp_path_factory.mktemp(name) / 'optimiser.log'
+        with optimiser_process(ros_install, str(log)) as process:
+            yield process
+        print(process.log())
+    return node
+
+
 @contextlib.contextmanager
 def optimiser_process(install, log_path, extra_args=()):
     """Start an OptimiserProcess in a fresh domain id; stop it afterwards."""

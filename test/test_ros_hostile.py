@@ -22,7 +22,7 @@ from hypothesis import example, given, HealthCheck, settings, strategies as st
 from lowthrust_core.spec import SOLVER_DEFAULTS
 from lowthrust_ros import conversions, parameters
 import pytest
-from ros_fixtures import optimiser_process, ros_install  # noqa: F401 (fixture)
+from ros_fixtures import module_node, ros_install  # noqa: F401 (fixture)
 import yaml
 
 pytestmark = pytest.mark.ros
@@ -112,14 +112,8 @@ request_ids = st.just('') | st.text(max_size=40)
 steps = st.just(0.0) | st.floats(allow_nan=True, allow_infinity=True)
 
 
-@pytest.fixture(scope='module')
-def node(ros_install, tmp_path_factory):  # noqa: F811 (fixture)
-    """One optimiser node for the generated requests and the soak."""
-    log = tmp_path_factory.mktemp('hostile') / 'optimiser.log'
-    with optimiser_process(ros_install, str(log)) as process:
-        yield process
-    text = process.log()
-    print('\n'.join(line for line in text.splitlines() if 'ERROR' in line or 'Traceback' in line))
+node = module_node('hostile')
+"""One optimiser node for the generated requests and the soak."""
 
 
 def goal(transfer_yaml='', overrides=(), request_id='', sample_step_deg=0.0):
@@ -147,6 +141,15 @@ def assert_serves_a_good_goal(node, request_id):
     assert state == 'succeeded' and result.converged, result.message
 
 
+def run_generated(node, interface, test):
+    """Run the generated requests of one interface, then check the node serves a good goal."""
+    started = time.monotonic()
+    test()
+    measured(f'{interface}: generated requests, seconds',
+             (EXAMPLES[interface], round(time.monotonic() - started, 2)))
+    assert_serves_a_good_goal(node, f'good-after-{interface}')
+
+
 @pytest.fixture(scope='module')
 def tally():
     """Count the outcomes of the generated requests, per interface; print them at the end."""
@@ -161,8 +164,6 @@ def count(tally, interface, outcome):
 
 
 def test_generated_requests_to_validate_transfer(node, tally):
-    started = time.monotonic()
-
     @settings(GENERATED, max_examples=EXAMPLES['validate'])
     @given(documents, overrides, request_ids)
     @example(SEED_TEXT, ['revolutions=1' + '0' * 400], '')  # An int beyond float range.
@@ -181,15 +182,10 @@ def test_generated_requests_to_validate_transfer(node, tally):
             else:
                 tally.setdefault('refusals without a field', set()).add(response.message[:120])
 
-    validate()
-    measured('validate: generated requests, seconds',
-             (EXAMPLES['validate'], round(time.monotonic() - started, 2)))
-    assert_serves_a_good_goal(node, 'good-after-validate')
+    run_generated(node, 'validate', validate)
 
 
 def test_generated_requests_to_plan_transfer(node, tally):
-    started = time.monotonic()
-
     @settings(GENERATED, max_examples=EXAMPLES['plan'])
     @given(documents, overrides, request_ids)
     def plan(transfer_yaml, changes, request_id):
@@ -203,15 +199,10 @@ def test_generated_requests_to_plan_transfer(node, tally):
             check_refusal(response.message)
             count(tally, 'plan', response.message.split(':')[0])
 
-    plan()
-    measured('plan: generated requests, seconds',
-             (EXAMPLES['plan'], round(time.monotonic() - started, 2)))
-    assert_serves_a_good_goal(node, 'good-after-plan')
+    run_generated(node, 'plan', plan)
 
 
 def test_generated_goals_to_optimise_transfer(node, tally):
-    started = time.monotonic()
-
     @settings(GENERATED, max_examples=EXAMPLES['action'])
     @given(documents, overrides, request_ids, steps)
     def optimise(transfer_yaml, changes, request_id, step):
@@ -228,10 +219,7 @@ def test_generated_goals_to_optimise_transfer(node, tally):
             assert math.isnan(result.final_mass_kg) or result.status != 'invalid'
         count(tally, 'action', f'{state} {result.status}')
 
-    optimise()
-    measured('action: generated goals, seconds',
-             (EXAMPLES['action'], round(time.monotonic() - started, 2)))
-    assert_serves_a_good_goal(node, 'good-after-action')
+    run_generated(node, 'action', optimise)
 
 
 def parameter_values():
@@ -243,9 +231,8 @@ def parameter_values():
 
 
 def test_generated_parameter_sets_then_trigger(node, tally):
-    """Random typed parameter sets, each with a fresh request_id, then ~/optimise."""
+    """Set random typed parameters, each set with a fresh request_id, then ~/optimise."""
     from rcl_interfaces.msg import SetParametersResult
-    started = time.monotonic()
     serial = iter(range(10 ** 6))
 
     @settings(GENERATED, max_examples=EXAMPLES['parameters'])
@@ -267,10 +254,7 @@ def test_generated_parameter_sets_then_trigger(node, tally):
         count(tally, 'parameters', 'solved' if response.success else
               response.message.split(':')[0])
 
-    set_and_trigger()
-    measured('parameters + Trigger: generated sets, seconds',
-             (EXAMPLES['parameters'], round(time.monotonic() - started, 2)))
-    assert_serves_a_good_goal(node, 'good-after-parameters')
+    run_generated(node, 'parameters', set_and_trigger)
 
 
 def resident_kib(pid):

@@ -13,7 +13,7 @@ import os
 import time
 
 import pytest
-from ros_fixtures import optimiser_process, ros_install  # noqa: F401 (fixture)
+from ros_fixtures import module_node, ros_install  # noqa: F401 (fixture)
 
 pytestmark = pytest.mark.ros
 
@@ -38,13 +38,8 @@ def goal(transfer_yaml='', overrides=(), request_id='', sample_step_deg=0.0):
                                  request_id=request_id, sample_step_deg=sample_step_deg)
 
 
-@pytest.fixture(scope='module')
-def node(ros_install, tmp_path_factory):  # noqa: F811 (fixture)
-    """One optimiser node shared by the tests of this module."""
-    log = tmp_path_factory.mktemp('interfaces') / 'optimiser.log'
-    with optimiser_process(ros_install, str(log)) as process:
-        yield process
-    print(process.log())
+node = module_node('interfaces')
+"""One optimiser node shared by the tests of this module."""
 
 
 def seconds(duration):

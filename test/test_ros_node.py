@@ -24,7 +24,7 @@ from lowthrust_ros import conversions, parameters
 from nav_msgs.msg import Path
 import pytest
 from rcl_interfaces.msg import ParameterType
-from ros_fixtures import optimiser_process, ros_install  # noqa: F401 (fixture)
+from ros_fixtures import module_node, optimiser_process, ros_install  # noqa: F401
 from trajectory_msgs.msg import JointTrajectory
 
 pytestmark = pytest.mark.ros
@@ -44,13 +44,8 @@ def measured(what, value):
     print(f'MEASURED {what}: {value}')
 
 
-@pytest.fixture(scope='module')
-def node(ros_install, tmp_path_factory):  # noqa: F811 (fixture)
-    """One optimiser node shared by the tests of this module that leave it serving."""
-    log = tmp_path_factory.mktemp('node') / 'optimiser.log'
-    with optimiser_process(ros_install, str(log)) as process:
-        yield process
-    print(process.log())
+node = module_node('node')
+"""One optimiser node shared by the tests of this module that leave it serving."""
 
 
 def wait_solving(client, request_id, timeout=30.0):
