@@ -122,6 +122,7 @@ class OptimiserProcess:
         from lowthrust_ros.request_client import OptimiserClient
         self.executable, self.params_file = install.resolve()
         env = dict(install.env, ROS_DOMAIN_ID=str(domain_id))
+        self.env = env  # For more processes of this domain (the request executable).
         self.log_path = log_path
         self._log = open(log_path, 'w')
         self.command = [self.executable, '--ros-args', '--params-file', self.params_file,

@@ -10,6 +10,7 @@ numbers are printed (`pytest -s`) as lines starting with MEASURED.
 import json
 import math
 import os
+import subprocess
 import time
 
 import pytest
@@ -89,6 +90,21 @@ def test_action_goal_feedback_and_a_typed_result_equal_to_the_summary(node):
     assert latched.state == 'succeeded'
     assert latched.control_profile == control and latched.osculating_elements == elements
     assert latched.values['final_mass_kg'] == result.final_mass_kg
+
+
+def test_request_executable_sends_a_goal_with_yaml_1_2_overrides(node):
+    """`request --set solver.residual_tolerance=1e-12`: a number (a string would be refused)."""
+    command = [os.path.join(os.path.dirname(node.executable), 'request'), '--set',
+               'revolutions=3.0', '--set', 'solver.residual_tolerance=1e-12',
+               '--sample-step-deg', '30', '--request-id', 'request-exe']
+    done = subprocess.run(command, env=node.env, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stdout + done.stderr
+    summary = json.loads(done.stdout)
+    assert summary['state'] == 'succeeded' and summary['request_id'] == 'request-exe'
+    assert summary['revolutions'] == 3.0 and summary['max_residual'] <= 1e-12
+    progress = [line for line in done.stderr.splitlines() if line.startswith('progress: ')]
+    measured('request executable: progress lines', progress)
+    assert progress and 'tau 1.0000' in progress[-1]
 
 
 def test_constant_thrust_goal_thrust_arcs_agree_with_the_throttle(node):
