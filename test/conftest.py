@@ -11,6 +11,8 @@ def pytest_configure(config):
     config.addinivalue_line('markers', 'linter: a code style check (ament_lint)')
     config.addinivalue_line('markers', 'slow: a solve of more than a few seconds, or the '
                             'benchmark (left out by make test-fast)')
+    config.addinivalue_line('markers', 'ros: integration test over DDS with a colcon-built '
+                            'workspace (deselect with -m "not ros")')
 
 
 @pytest.fixture(scope='session')

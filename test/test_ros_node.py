@@ -1,11 +1,13 @@
 """
 Integration tests of the lowthrust_optimiser node over DDS (the behaviour of docs/node.md).
 
-The package is built with colcon into a temporary workspace once (`ros_install`); the
+The packages are built with colcon into a temporary workspace once (`ros_install`); the
 `optimiser` executable is resolved through the ament index as `ros2 run` does and started
-with the installed params file. Most tests share one node process (`node`), in order; the
-shutdown and main-job tests start their own, each in a domain id of its own. Measured
-numbers are printed (`pytest -s`) as lines starting with MEASURED.
+with the installed params file. The request client is imported inside the tests: it needs
+lowthrust_interfaces, importable once `ros_install` has built it. Most tests share one node
+process (`node`), in order; the shutdown and main-job tests start their own, each in a
+domain id of its own. Measured numbers are printed (`pytest -s`) as lines starting with
+MEASURED. The typed interfaces are tested in test_ros_interfaces.py.
 """
 
 import json
@@ -17,13 +19,12 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import domain_coordinator
-from lowthrust_core.spec import SOLVER_DEFAULTS, SOLVER_LIMITS
-from lowthrust_ros import conversions
-from lowthrust_ros.request_client import OptimiserClient, transfer_values
+from lowthrust_core.spec import read_yaml, SOLVER_DEFAULTS, SOLVER_LIMITS
+from lowthrust_ros import conversions, parameters
 from nav_msgs.msg import Path
 import pytest
 from rcl_interfaces.msg import ParameterType
-from ros_fixtures import optimiser_process, ros_install  # noqa: F401 (fixture)
+from ros_fixtures import module_node, optimiser_process, ros_install  # noqa: F401
 from trajectory_msgs.msg import JointTrajectory
 
 pytestmark = pytest.mark.ros  # a colcon build and a running node
@@ -43,13 +44,8 @@ def measured(what, value):
     print(f'MEASURED {what}: {value}')
 
 
-@pytest.fixture(scope='module')
-def node(ros_install, tmp_path_factory):  # noqa: F811 (fixture)
-    """One optimiser node shared by the tests of this module that leave it serving."""
-    log = tmp_path_factory.mktemp('node') / 'optimiser.log'
-    with optimiser_process(ros_install, str(log)) as process:
-        yield process
-    print(process.log())
+node = module_node('node')
+"""One optimiser node shared by the tests of this module that leave it serving."""
 
 
 def wait_solving(client, request_id, timeout=30.0):
@@ -204,6 +200,7 @@ def test_short_transfer_publishes_the_four_latched_topics(node):
 
 
 def test_a_late_subscriber_receives_the_latched_result(node):
+    from lowthrust_ros.request_client import OptimiserClient
     late = OptimiserClient(context=node.context)
     try:
         result = late.wait_for_result('short-1', timeout=10.0)
@@ -393,7 +390,8 @@ def test_twenty_bad_or_infeasible_requests_then_a_good_one(node):
 def test_constant_thrust_fuel_optimal_transfer(node):
     """The seed fuel-optimal case (10 revolutions, 3 N): bang-bang throttle, mass in kg."""
     client = node.client
-    values = transfer_values(os.path.join(REPO, 'config', 'transfers', 'seed_ot_10rev.yaml'))
+    with open(os.path.join(REPO, 'config', 'transfers', 'seed_ot_10rev.yaml')) as stream:
+        values = parameters.flatten(read_yaml(stream))
     assert isinstance(values['revolutions'], int)  # The node takes it as a double.
     started = time.monotonic()
     response, result = client.request({**values, 'sample_step_deg': 2.0}, 'ot-10rev', 300.0)
