@@ -79,11 +79,14 @@ class Run:
         """Run one continuation stage and record it (set_up: propagations made before)."""
         remaining = self.spec.solver['time_budget_s'] - (time.perf_counter() - self.started)
         settings = continuation_settings(self.spec, max(remaining, 1e-3), final_tolerance)
+        counted = _Counted(system)
+        done = (self.stats['propagations'] + self.stats['residual_propagations'] + set_up)
 
         def stage_progress(tau, residual, step):
-            self.progress(tau, residual, step, label)
+            self.progress(tau, residual, step, label, done + counted.count)
         result = continuation.continue_to_one(
-            system, z0, settings, None if self.progress is None else stage_progress, self.cancel)
+            counted, z0, settings, None if self.progress is None else stage_progress,
+            self.cancel)
         self.stats['continuation_steps'] += result.steps
         self.stats['rejected_steps'] += result.rejected_steps
         self.stats['propagations'] += result.evaluations + set_up
@@ -130,15 +133,38 @@ class Run:
         return message
 
 
+class _Counted:
+    """A continuation system that counts its propagations (with and without derivatives)."""
+
+    def __init__(self, system):
+        self.system = system
+        self.count = 0
+
+    def __call__(self, z, tau):
+        self.count += 1
+        return self.system(z, tau)
+
+    def residual(self, z, tau):
+        self.count += 1
+        return self.system.residual(z, tau)
+
+
 def _wrap_progress(progress):
-    """Accept progress callbacks of 3 (tau, residual, step) or 4 (+ stage label) arguments."""
+    """
+    Accept progress callbacks of 3 to 5 arguments.
+
+    (tau, residual, step), + the stage label, + the propagations made so far in the solve.
+    """
     if progress is None:
         return None
-    try:
-        inspect.signature(progress).bind(0.0, 0.0, 0, '')
-    except TypeError:
-        return lambda tau, residual, step, label: progress(tau, residual, step)
-    return progress
+    signature = inspect.signature(progress)
+    for count in (5, 4, 3):
+        try:
+            signature.bind(*(0.0, 0.0, 0, '', 0)[:count])
+        except TypeError:
+            continue
+        return lambda *values: progress(*values[:count])
+    raise TypeError('progress must accept (tau, residual, step[, stage[, propagations]])')
 
 
 def solve(spec, progress=None, cancel=None, initial_costates=None, certify=True):
@@ -146,8 +172,8 @@ def solve(spec, progress=None, cancel=None, initial_costates=None, certify=True)
     Solve the transfer `spec` with the problem `problems.REGISTRY[spec.problem]`.
 
     :param spec: a validated TransferSpec.
-    :param progress: optional callable(tau, max_residual, step[, stage]) after each accepted
-        continuation step.
+    :param progress: optional callable(tau, max_residual, step[, stage[, propagations]])
+        after each accepted continuation step (propagations: all made so far in the solve).
     :param cancel: optional callable() -> bool, polled during every propagation.
     :param initial_costates: optional costates (canonical, as in `Solution.costates`) to
         start from, for example a neighbouring solution: 6 values start the power-limited

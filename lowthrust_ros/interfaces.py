@@ -30,13 +30,13 @@ def feedback(progress):
     Build the feedback of one continuation step.
 
     :param progress: the worker's progress values: stage, tau [1], max_residual [canonical],
-        elapsed_s [s] (lowthrust_ros.worker).
+        propagations (made so far in the solve), elapsed_s [s] (lowthrust_ros.worker).
     """
     return OptimiseTransfer.Feedback(
         stage=str(progress.get('stage', '')), tau=float(progress['tau']),
         max_residual=float(progress['max_residual']),
         elapsed_s=float(progress['elapsed_s']),
-        propagations=int(progress.get('propagations', 0)))
+        propagations=int(progress['propagations']))
 
 
 def result(request_id, status, message, values, control=None, elements=None):

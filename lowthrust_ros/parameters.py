@@ -103,12 +103,24 @@ def _transfer_parameters():
     rows = [
         ParameterSpec('name', str, 'name of the transfer, echoed in the summary'),
         ParameterSpec('problem', str, 'optimal control problem', tuple(core_spec.PROBLEMS)),
-        ParameterSpec('revolutions', float, 'angular range of the transfer dK / 2 pi [rev], '
-                      '> 0', (0.0, 1e5)),
+        ParameterSpec('revolutions', float, 'angular range of the transfer dK / 2 pi [rev] '
+                      '(the guess when angular_range is free)',
+                      (core_spec.MIN_REVOLUTIONS, core_spec.MAX_REVOLUTIONS)),
+        ParameterSpec('final_longitude', str, 'arrival true longitude: fixed (L0 + 360 deg x '
+                      'revolutions) or free', core_spec.END_CHOICES),
+        ParameterSpec('angular_range', str, "range of K: fixed (the paper's) or free",
+                      core_spec.END_CHOICES),
+        ParameterSpec('time_of_flight_days', float, 'fixed flight time [days], > 0 (optional: '
+                      'absent, the flight time is free and optimal)'),
         ParameterSpec('central_body.mu_km3_s2', float,
                       'gravitational parameter of the central body [km^3/s^2], > 0'),
         ParameterSpec('central_body.radius_km', float,
                       'radius of the central body [km], > 0 (altitudes are above it)'),
+        ParameterSpec('central_body.j2', float, 'zonal J2 of the central body [1], in [0, '
+                      f'{core_spec.J2_LIMIT:g}] (0: Keplerian; the Earth 1.08262668e-3)',
+                      (0.0, core_spec.J2_LIMIT)),
+        ParameterSpec('central_body.j2_radius_km', float,
+                      'reference radius of J2 [km], > 0 (the Earth 6378.137)'),
     ]
     for orbit, with_longitude in (('initial_orbit', True), ('target_orbit', False)):
         which = 'departure' if with_longitude else 'target'

@@ -132,7 +132,8 @@ class OptimiserClient:
 
         The *_async calls of rclpy's ActionClient race with a spin in another thread (an
         answer taken before the request is registered is dropped and the future never
-        completes: ros2/rclpy issue 1123), so they are made from the spin thread itself.
+        completes: github.com/ros2/rclpy/issues/1123), so they are made from the spin
+        thread itself.
         """
         done = threading.Event()
         box = {}

@@ -12,7 +12,7 @@ sample step [deg]) or ('stop',). Worker -> parent events:
 
 - ('ready', pid)
 - ('progress', request_id, {'tau', 'max_residual', 'continuation_step', 'stage',
-  'elapsed_s'})
+  'propagations', 'elapsed_s'})
 - ('done', request_id, outcome, message, summary dict, Profile or None), outcome one of
   'succeeded', 'failed', 'cancelled'.
 
@@ -148,10 +148,11 @@ def solve_request(request_id, transfer, sample_step_deg, send, cancelled):
     import lowthrust_core as lc
     started = time.monotonic()
 
-    def progress(tau, max_residual, step, stage=''):
+    def progress(tau, max_residual, step, stage='', propagations=0):
         send(('progress', request_id, {
             'tau': float(tau), 'max_residual': float(max_residual),
             'continuation_step': int(step), 'stage': str(stage),
+            'propagations': int(propagations),
             'elapsed_s': time.monotonic() - started}))
 
     try:

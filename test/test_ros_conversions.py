@@ -43,6 +43,21 @@ def test_every_key_of_the_schema_is_a_parameter():
         assert not parameters.BY_NAME[name].transfer
 
 
+def test_every_key_a_saved_spec_can_hold_is_a_transfer_parameter():
+    """The core's own schema (as_dict with every optional key set) against the parameters."""
+    spec = core_spec.load('config/transfers/seed_om_20rev.yaml', [
+        'central_body.j2=1e-3', 'time_of_flight_days=30', 'spacecraft.power_w=2500'])
+
+    def dotted(data, prefix=''):
+        for key, value in data.items():
+            if isinstance(value, dict):
+                yield from dotted(value, f'{prefix}{key}.')
+            else:
+                yield prefix + key
+    for name in dotted(spec.as_dict()):
+        assert parameters.BY_NAME[name].transfer, name
+
+
 @pytest.mark.parametrize('row', parameters.ALL_PARAMETERS, ids=lambda row: row.name)
 def test_descriptors_state_type_unit_and_range(row):
     descriptor = row.descriptor()
@@ -170,9 +185,12 @@ def test_worker_request_succeeds_with_progress_and_profile():
     assert abs(len(profile) - (3 * 36 + 1)) <= 1
     assert_allclose(profile.time_s[-1], summary['time_of_flight_days'] * 86400.0, rtol=1e-12)
     assert events and all(event[:2] == ('progress', 'w-1') for event in events)
-    assert {'tau', 'max_residual', 'continuation_step', 'stage', 'elapsed_s'} == set(
-        events[-1][2])
+    assert {'tau', 'max_residual', 'continuation_step', 'stage', 'propagations',
+            'elapsed_s'} == set(events[-1][2])
     assert events[-1][2]['tau'] == 1.0
+    counts = [event[2]['propagations'] for event in events]
+    assert counts == sorted(counts) and 0 < counts[-1]
+    assert counts[-1] <= summary['propagations'] + summary['residual_propagations']
     assert math.isclose(float(profile.mass_kg[0]), 1000.0)
 
 
