@@ -55,6 +55,8 @@ def run_in_process(*args):
     ('spacecraft.thrust_n=0', 'spacecraft.thrust_n'),
     ('target_orbit.inclination_deg=.nan', 'target_orbit.inclination_deg'),
     ('solver.no_such_setting=1', 'solver.no_such_setting'),
+    ('final_longitude=nowhere', 'final_longitude'),
+    ('time_of_flight_days=0', 'time_of_flight_days'),
 ])
 def test_bad_set_exits_non_zero_naming_the_field(override, field):
     status, out, err = run_in_process('solve', SEED_20, '--json', '--set', override)
@@ -77,6 +79,14 @@ def test_bad_j2_exits_non_zero_naming_the_field(override, field):
     lines = done.stderr.strip().splitlines()
     assert len(lines) == 1
     assert f'{field}:' in lines[0]
+
+
+def test_a_free_end_without_an_optimum_exits_naming_time_of_flight_days():
+    status, out, err = run_in_process('solve', SEED_20, '--json', '--set',
+                                      'final_longitude=free', '--set', 'angular_range=free')
+    assert status == cli.EXIT_INVALID and out == ''
+    assert 'invalid specification: time_of_flight_days:' in err and 'no optimum' in err
+    assert len(err.strip().splitlines()) == 1
 
 
 def test_missing_file_exits_non_zero():

@@ -205,6 +205,8 @@ BAD_REQUESTS = [
     ({'transfer_yaml': 'problem: power_limited\nrevolutions: 3.0\n'}, 'initial_orbit'),
     ({'overrides': ['revolutions=3.0', 'revolutions']}, 'overrides[1]'),
     ({'request_id': 'action-1'}, 'request_id'),
+    ({'overrides': ['final_longitude=free', 'angular_range=free']}, 'time_of_flight_days'),
+    ({'overrides': ['central_body.j2=-1e-3']}, 'central_body.j2'),
 ]
 """(request fields, the field the refusal must name)."""
 
