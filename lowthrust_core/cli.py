@@ -28,7 +28,8 @@ progress line per continuation step on stderr (tau, residual, elapsed time).
 
 Exit status: 0 converged (every member, for sweep); 1 solved but not converged (the reason
 on stderr); 2 invalid specification or usage (the field named on stderr); 3 the solver failed
-(the reason on stderr); 130 interrupted (Ctrl-C cancels the running solve).
+(the reason on stderr); 130 interrupted (Ctrl-C cancels the running solve); 141 the reader
+of stdout closed it (a pipe into `head`), quietly.
 
 Solution files (`storage`): `solve --save DIR` also writes summary.json, profile.csv,
 spec.yaml, costates.json (switching.csv for fuel-optimal) and the CCSDS messages
@@ -43,6 +44,7 @@ Both exit 0, or 2 when DIR is not a readable solution directory (3 when it canno
 
 import argparse
 import json
+import os
 import signal
 import sys
 import time
@@ -54,6 +56,8 @@ EXIT_NOT_CONVERGED = 1
 EXIT_INVALID = 2
 EXIT_FAILED = 3
 EXIT_INTERRUPTED = 130
+EXIT_BROKEN_PIPE = 141
+"""The reader of stdout went away (a pipe into `head`): 128 + SIGPIPE, as a shell reports."""
 
 SUMMARY_ROWS = (
     ('name', 'name', '{}'),
@@ -509,4 +513,11 @@ def main(argv=None, stdout=None, stderr=None, prog='python -m lowthrust_core'):
     stdout = sys.stdout if stdout is None else stdout
     stderr = sys.stderr if stderr is None else stderr
     args = build_parser(prog).parse_args(argv)
-    return args.handler(args, stdout, stderr)
+    try:
+        return args.handler(args, stdout, stderr)
+    except BrokenPipeError:
+        # Nothing more can be said on stdout; point it at /dev/null so that the flush at
+        # exit does not raise again (Python docs, signal module: "Note on SIGPIPE").
+        if stdout is sys.stdout:
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_BROKEN_PIPE

@@ -178,3 +178,13 @@ def test_installed_command_runs_the_checkout_of_the_venv_it_is_called_through(tm
     done = subprocess.run([str(checkouts[1] / '.venv' / 'bin' / 'lowthrust')], cwd=elsewhere,
                           capture_output=True, text=True, timeout=60)
     assert done.returncode == 2 and f'no lowthrust_core in {checkouts[1]}' in done.stderr
+
+
+def test_a_closed_stdout_ends_quietly():
+    """Piped into a reader that is gone (head that stopped): exit 141, no traceback."""
+    done = subprocess.run(
+        f'{sys.executable} -m lowthrust_core solve {SEED_20} --json --quiet | true; '
+        'echo "status ${PIPESTATUS[0]}" >&2',
+        shell=True, cwd=ROOT, capture_output=True, text=True, timeout=300,
+        executable='/bin/bash')
+    assert done.stderr.strip() == f'status {cli.EXIT_BROKEN_PIPE}', done.stderr
