@@ -2,11 +2,14 @@
 Predictor-corrector continuation of a square nonlinear system f(z, tau) = 0 from tau = 0 to 1.
 
 The system is any callable `system(z, tau) -> (f, df/dz, df/dtau)` with f(z0, 0) = 0 at the
-start z0 (method.md section 5). Each step predicts with the tangent
+start z0 (docs/method.md, section 5). Each step predicts with the tangent
 dz/dtau = -(df/dz)^-1 df/dtau (least squares, so a rank-deficient start such as zero
-costates with the initial node at 0 is crossed: method.md pitfall 2) and corrects with
-Newton's method at the new tau. A step whose Newton iterations stop contracting is
-retried at half the size; steps grow after easy corrections.
+costates with the initial node at 0 is crossed: docs/method.md, pitfall 2) and corrects at
+the new tau by quasi-Newton iterations (`newton`): residual-only evaluations with Broyden
+updates of the Jacobian carried from step to step, a full evaluation (with the variational
+equations) only when they stop contracting. A step that fails with a carried Jacobian is
+retried with one evaluated at the last point; a step that fails with that is retried at
+half the size; steps grow after easy corrections.
 
 Non-convergence is a result, not an exception: `ContinuationResult.converged` is False and
 `message` says why (step below the minimum, time budget, cancellation, integration failure).
@@ -18,17 +21,20 @@ import time
 import numpy as np
 
 GROWTH = 2.0
-"""Step growth factor after a correction that took at most EASY_ITERATIONS iterations
+"""Step growth factor after a correction that took at most EASY_ITERATIONS updates
 (squared when the predictor alone met the tolerance)."""
-EASY_ITERATIONS = 2
+EASY_ITERATIONS = 5
+"""Quasi-Newton updates of an easy correction (Broyden's method takes some more updates
+than Newton's for the same contraction, each a residual-only evaluation)."""
 SHRINK = 0.5
 """Step factor after a failed correction."""
 CONTRACTION = 0.5
 """A Newton iteration must reduce the residual at least by this factor (after the first)."""
-CHORD_ITERATIONS = 4
-"""Residual-only chord iterations after each Newton update, at most."""
-CHORD_CONTRACTION = 0.25
-"""A chord iteration must reduce the residual at least by this factor to go on."""
+QUASI_NEWTON_CONTRACTION = 0.5
+"""A quasi-Newton (Broyden) iteration must reduce the residual at least by this factor to go
+on without a full evaluation."""
+UPDATES_PER_EVALUATION = 4
+"""Updates of z per allowed full evaluation (max_newton_iterations), at most."""
 
 
 class Cancelled(Exception):
@@ -112,67 +118,82 @@ def _max_abs(f):
     return float(np.max(np.abs(f))) if np.all(np.isfinite(f)) else np.inf
 
 
-def _contracting(residual, previous, iteration):
-    """Tell whether Newton iteration `iteration` (0: the start point) is converging."""
-    if not np.isfinite(residual):
-        return False
-    if iteration >= 2:
-        return residual <= CONTRACTION * previous
-    return iteration == 0 or residual < previous
+def _broyden(jac, dz, df):
+    """Return J with Broyden's rank-one update for the secant pair (dz, df = f(z + dz) - f(z))."""
+    return jac + np.outer(df - jac @ dz, dz) / (dz @ dz)
 
 
-def newton(evaluate, z, tau, tolerance, max_iterations, residual_only=None, first=None):
+def newton(evaluate, residual_only, z, tau, tolerance, max_iterations, first=None,
+           exact=True):
     """
-    Newton iterations on f(., tau) from z.
+    Newton iterations on f(., tau) from z, quasi-Newton between full evaluations.
 
-    Returns (converged, z, f, J, f_tau, iterations). J and f_tau are those at the returned z.
-    `first`, when given, is (f, J, f_tau) already evaluated at z.
-    Iterations stop when max|f| <= tolerance, when the residual stops contracting, or when
-    the system evaluation fails (non-finite values).
+    `evaluate` (z, tau) -> (f, J, f_tau) is the full evaluation, `residual_only`
+    (z, tau) -> f the residual alone (some 20 to 40 times cheaper for a propagation without
+    variational equations). Every update of z is followed by a residual-only evaluation and
+    Broyden's update of J (Dennis and Schnabel, Numerical Methods for Unconstrained
+    Optimization and Nonlinear Equations, SIAM 1996, section 8.1), for as long as each one
+    divides the residual by at least 1/QUASI_NEWTON_CONTRACTION. When one does not, J is
+    evaluated in full at the better of the last two points. Iterations stop when
+    max|f| <= tolerance, when a step with a freshly evaluated J does not contract (by any
+    factor after the first full evaluation, by CONTRACTION after later ones), after
+    max_iterations + 1 full evaluations or UPDATES_PER_EVALUATION * max_iterations updates,
+    or when an evaluation fails (non-finite values).
 
-    With `residual_only` (a callable (z, tau) -> f without derivatives, some 20 times cheaper
-    than the variational propagation), every Newton update is followed by chord iterations:
-    the same Jacobian with residual-only evaluations, as long as each one divides the
-    residual by at least 1/CHORD_CONTRACTION. A point that meets the tolerance this way is
-    returned with the J and f_tau of the last full evaluation (accurate enough for the next
-    predictor).
+    `first`, when given, is (f, J, f_tau) known at z (f None: not yet evaluated); `exact`
+    says whether that J was evaluated at z, or is only valid near z (the predictor's, or the
+    end of an earlier continuation): the iterations then start without a full evaluation.
+
+    :return: (converged, z, f, J, f_tau, iterations): J that of the last full evaluation
+        with the Broyden updates since, f_tau that of the last full evaluation, iterations
+        the number of updates of z.
     """
-    previous = np.inf
-    f, jac, f_tau = evaluate(z, tau) if first is None else first
-    for iteration in range(max_iterations + 1):
-        residual = _max_abs(f)
-        if residual <= tolerance:
-            return True, z, f, jac, f_tau, iteration
-        if not _contracting(residual, previous, iteration):
-            break
-        if iteration == max_iterations or not np.all(np.isfinite(jac)):
-            break
-        previous = residual
-        z = z - np.linalg.lstsq(jac, f, rcond=None)[0]
-        for chord in range(CHORD_ITERATIONS if residual_only is not None else 0):
-            f_cheap = residual_only(z, tau)
-            cheap = _max_abs(f_cheap)
-            if cheap <= tolerance:
-                return True, z, f_cheap, jac, f_tau, iteration + 1
-            if chord == 0 and not _contracting(cheap, previous, iteration + 1):
-                return False, z, f_cheap, jac, f_tau, iteration + 1
-            if not cheap < CHORD_CONTRACTION * previous:
-                break
-            previous = cheap
-            z = z - np.linalg.lstsq(jac, f_cheap, rcond=None)[0]
+    if first is None:
         f, jac, f_tau = evaluate(z, tau)
-    return False, z, f, jac, f_tau, iteration
+    else:
+        f, jac, f_tau = first
+        f = residual_only(z, tau) if f is None else f
+    full = int(first is None or exact)
+    fresh, updates = full == 1, 0
+    residual = _max_abs(f)
+    while residual > tolerance:
+        if (not np.isfinite(residual) or not np.all(np.isfinite(jac))
+                or updates >= UPDATES_PER_EVALUATION * max_iterations):
+            break
+        step = -np.linalg.lstsq(jac, f, rcond=None)[0]
+        f_new = residual_only(z + step, tau)
+        residual_new = _max_abs(f_new)
+        updates += 1
+        if residual_new < QUASI_NEWTON_CONTRACTION * residual:
+            jac = _broyden(jac, step, f_new - f)
+            z, f, residual, fresh = z + step, f_new, residual_new, False
+            continue
+        limit = residual if full <= 1 else CONTRACTION * residual
+        if fresh and not residual_new < limit:
+            break
+        if residual_new < residual:
+            z, f, residual = z + step, f_new, residual_new
+        if full > max_iterations:
+            break
+        f, jac, f_tau = evaluate(z, tau)
+        full, fresh = full + 1, True
+        residual = _max_abs(f)
+    return residual <= tolerance, z, f, jac, f_tau, updates
 
 
-def continue_to_one(system, z0, settings, progress=None, cancel=None):
+def continue_to_one(system, z0, settings, progress=None, cancel=None, start=None):
     """
     Follow f(z, tau) = 0 from (z0, tau = 0) to tau = 1.
 
-    :param system: callable (z, tau) -> (f, df/dz, df/dtau), numpy arrays.
+    :param system: callable (z, tau) -> (f, df/dz, df/dtau), numpy arrays, with a method
+        `residual(z, tau)` -> f alone (cheaper: no derivatives).
     :param z0: unknowns at tau = 0, where f(z0, 0) is zero (or is first corrected to zero).
     :param settings: a ContinuationSettings.
     :param progress: optional callable(tau, max_residual, step) called after every accepted step.
     :param cancel: optional callable() -> bool; when it returns True the continuation stops.
+    :param start: optional (df/dz, df/dtau) valid near z0, for example the `jacobian` of the
+        ContinuationResult that ended at z0 and zeros for a system that does not depend on
+        tau: the start is then checked by the residual alone.
 
     :return: A ContinuationResult; `z` is the last converged point (at `tau`).
 
@@ -187,12 +208,14 @@ def continue_to_one(system, z0, settings, progress=None, cancel=None):
         return ContinuationResult(z, tau, converged, status, message, residual, jac, steps,
                                   rejected, evaluate.evaluations, evaluate.residual_evaluations)
 
-    cheap = evaluate.residual if hasattr(system, 'residual') else None
+    cheap = evaluate.residual
 
     try:
-        ok, z, f, jac, f_tau, _ = newton(evaluate, z, 0.0, settings.corrector_tolerance,
-                                         settings.max_newton_iterations)
-        residual = np.max(np.abs(f))
+        exact = start is None
+        ok, z, f, jac, f_tau, _ = newton(
+            evaluate, cheap, z, 0.0, settings.corrector_tolerance,
+            settings.max_newton_iterations, None if exact else (None, *start), exact)
+        residual = _max_abs(f)
         if not ok:
             evaluate.check()
             return result(False, 'start_failed',
@@ -201,9 +224,10 @@ def continue_to_one(system, z0, settings, progress=None, cancel=None):
             # The system does not depend on tau (a warm start on the final problem): the
             # solution at tau = 0 is the one at tau = 1, corrected to the final tolerance.
             if residual > settings.final_tolerance:
-                ok, z, f, jac, f_tau, _ = newton(evaluate, z, 1.0, settings.final_tolerance,
-                                                 settings.max_newton_iterations, cheap,
-                                                 first=(f, jac, f_tau))
+                ok, z, f, jac, f_tau, _ = newton(evaluate, cheap, z, 1.0,
+                                                 settings.final_tolerance,
+                                                 settings.max_newton_iterations,
+                                                 (f, jac, f_tau), exact)
                 residual = _max_abs(f)
             if not ok:
                 evaluate.check()
@@ -218,19 +242,30 @@ def continue_to_one(system, z0, settings, progress=None, cancel=None):
             tangent = -np.linalg.lstsq(jac, f_tau, rcond=None)[0]
             z_guess = z + (target - tau) * tangent
             ok, z_new, f_new, jac_new, f_tau_new, iterations = newton(
-                evaluate, z_guess, target, tolerance, settings.max_newton_iterations, cheap)
+                evaluate, cheap, z_guess, target, tolerance, settings.max_newton_iterations,
+                (None, jac, f_tau), exact=False)
             if not ok:
                 evaluate.check()
                 rejected += 1
+                if not exact:
+                    # Retry the same step with the Jacobian evaluated at the last point.
+                    f, jac, f_tau = evaluate(z, tau)
+                    exact = True
+                    if not (np.all(np.isfinite(jac)) and np.all(np.isfinite(f_tau))):
+                        evaluate.check()
+                        return result(False, 'stalled', f'the Jacobian at tau = {tau:.6g} '
+                                      'could not be evaluated (integration failure)')
+                    continue
                 step = SHRINK * (target - tau)
                 if step < settings.min_step:
-                    residual_new = np.max(np.abs(f_new))
+                    residual_new = _max_abs(f_new)
                     return result(False, 'stalled',
                                   f'continuation stalled at tau = {tau:.6g}: step below '
                                   f'{settings.min_step:g} (last residual {residual_new:.3e})')
                 continue
             z, f, jac, f_tau, tau = z_new, f_new, jac_new, f_tau_new, target
-            residual = np.max(np.abs(f))
+            exact = False
+            residual = _max_abs(f)
             steps += 1
             if progress is not None:
                 progress(tau, residual, steps)
