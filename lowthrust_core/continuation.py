@@ -28,13 +28,14 @@ EASY_ITERATIONS = 5
 than Newton's for the same contraction, each a residual-only evaluation)."""
 SHRINK = 0.5
 """Step factor after a failed correction."""
-CONTRACTION = 0.5
-"""A Newton iteration must reduce the residual at least by this factor (after the first)."""
 QUASI_NEWTON_CONTRACTION = 0.5
 """A quasi-Newton (Broyden) iteration must reduce the residual at least by this factor to go
 on without a full evaluation."""
 UPDATES_PER_EVALUATION = 4
-"""Updates of z per allowed full evaluation (max_newton_iterations), at most."""
+"""Residual-only evaluations worth one full evaluation, until both have been timed."""
+BALANCE = 0.5
+"""Slowly contracting quasi-Newton iterations may cost this fraction of a full evaluation
+(measured wall times) before a full one is made."""
 
 
 class Cancelled(Exception):
@@ -85,6 +86,8 @@ class _Tracker:
         self.started = time.perf_counter()
         self.evaluations = 0
         self.residual_evaluations = 0
+        self.seconds = [0.0, 0.0]
+        """Wall time [s] of the full and of the residual-only evaluations."""
 
     def elapsed_s(self):
         return time.perf_counter() - self.started
@@ -105,13 +108,28 @@ class _Tracker:
     def __call__(self, z, tau):
         self.check()
         self.evaluations += 1
-        return self.system(z, tau)
+        started = time.perf_counter()
+        try:
+            return self.system(z, tau)
+        finally:
+            self.seconds[0] += time.perf_counter() - started
 
     def residual(self, z, tau):
         """Evaluate f alone through the system's cheaper `residual`, when it has one."""
         self.check()
         self.residual_evaluations += 1
-        return self.system.residual(z, tau)
+        started = time.perf_counter()
+        try:
+            return self.system.residual(z, tau)
+        finally:
+            self.seconds[1] += time.perf_counter() - started
+
+    def cost_ratio(self):
+        """Return the mean wall time of a full evaluation over that of a residual-only one."""
+        if not (self.evaluations and self.residual_evaluations and self.seconds[1] > 0.0):
+            return UPDATES_PER_EVALUATION
+        full_s = self.seconds[0] / self.evaluations
+        return full_s / (self.seconds[1] / self.residual_evaluations)
 
 
 def _max_abs(f):
@@ -124,21 +142,22 @@ def _broyden(jac, dz, df):
 
 
 def newton(evaluate, residual_only, z, tau, tolerance, max_iterations, first=None,
-           exact=True):
+           exact=True, budget=UPDATES_PER_EVALUATION):
     """
     Newton iterations on f(., tau) from z, quasi-Newton between full evaluations.
 
     `evaluate` (z, tau) -> (f, J, f_tau) is the full evaluation, `residual_only`
-    (z, tau) -> f the residual alone (some 20 to 40 times cheaper for a propagation without
+    (z, tau) -> f the residual alone (some 15 to 40 times cheaper for a propagation without
     variational equations). Every update of z is followed by a residual-only evaluation and
     Broyden's update of J (Dennis and Schnabel, Numerical Methods for Unconstrained
     Optimization and Nonlinear Equations, SIAM 1996, section 8.1), for as long as each one
-    divides the residual by at least 1/QUASI_NEWTON_CONTRACTION. When one does not, J is
-    evaluated in full at the better of the last two points. Iterations stop when
-    max|f| <= tolerance, when a step with a freshly evaluated J does not contract (by any
-    factor after the first full evaluation, by CONTRACTION after later ones), after
-    max_iterations + 1 full evaluations or UPDATES_PER_EVALUATION * max_iterations updates,
-    or when an evaluation fails (non-finite values).
+    divides the residual by at least 1/QUASI_NEWTON_CONTRACTION, or at least reduces it while
+    fewer than `budget` residual-only evaluations (the cost of a full one, in residual-only
+    ones, times BALANCE) were made since the last full evaluation. Otherwise J is evaluated in
+    full at the better of the last two points. Iterations stop when max|f| <= tolerance,
+    when a step with a freshly evaluated J does not reduce the residual, after
+    max_iterations + 1 full evaluations or (max_iterations + 1) * budget updates, or when an
+    evaluation fails (non-finite values).
 
     `first`, when given, is (f, J, f_tau) known at z (f None: not yet evaluated); `exact`
     says whether that J was evaluated at z, or is only valid near z (the predictor's, or the
@@ -154,29 +173,30 @@ def newton(evaluate, residual_only, z, tau, tolerance, max_iterations, first=Non
         f, jac, f_tau = first
         f = residual_only(z, tau) if f is None else f
     full = int(first is None or exact)
-    fresh, updates = full == 1, 0
+    fresh, updates, since = full == 1, 0, 0
+    budget = max(budget, UPDATES_PER_EVALUATION)
     residual = _max_abs(f)
     while residual > tolerance:
         if (not np.isfinite(residual) or not np.all(np.isfinite(jac))
-                or updates >= UPDATES_PER_EVALUATION * max_iterations):
+                or updates >= (max_iterations + 1) * budget):
             break
         step = -np.linalg.lstsq(jac, f, rcond=None)[0]
         f_new = residual_only(z + step, tau)
         residual_new = _max_abs(f_new)
-        updates += 1
-        if residual_new < QUASI_NEWTON_CONTRACTION * residual:
+        updates, since = updates + 1, since + 1
+        if residual_new < residual and (residual_new < QUASI_NEWTON_CONTRACTION * residual
+                                        or since < budget):
             jac = _broyden(jac, step, f_new - f)
             z, f, residual, fresh = z + step, f_new, residual_new, False
             continue
-        limit = residual if full <= 1 else CONTRACTION * residual
-        if fresh and not residual_new < limit:
+        if fresh and not residual_new < residual:
             break
         if residual_new < residual:
             z, f, residual = z + step, f_new, residual_new
         if full > max_iterations:
             break
         f, jac, f_tau = evaluate(z, tau)
-        full, fresh = full + 1, True
+        full, fresh, since = full + 1, True, 0
         residual = _max_abs(f)
     return residual <= tolerance, z, f, jac, f_tau, updates
 
@@ -214,7 +234,8 @@ def continue_to_one(system, z0, settings, progress=None, cancel=None, start=None
         exact = start is None
         ok, z, f, jac, f_tau, _ = newton(
             evaluate, cheap, z, 0.0, settings.corrector_tolerance,
-            settings.max_newton_iterations, None if exact else (None, *start), exact)
+            settings.max_newton_iterations, None if exact else (None, *start), exact,
+            BALANCE * evaluate.cost_ratio())
         residual = _max_abs(f)
         if not ok:
             evaluate.check()
@@ -227,7 +248,8 @@ def continue_to_one(system, z0, settings, progress=None, cancel=None, start=None
                 ok, z, f, jac, f_tau, _ = newton(evaluate, cheap, z, 1.0,
                                                  settings.final_tolerance,
                                                  settings.max_newton_iterations,
-                                                 (f, jac, f_tau), exact)
+                                                 (f, jac, f_tau), exact,
+                                                 BALANCE * evaluate.cost_ratio())
                 residual = _max_abs(f)
             if not ok:
                 evaluate.check()
@@ -243,7 +265,7 @@ def continue_to_one(system, z0, settings, progress=None, cancel=None, start=None
             z_guess = z + (target - tau) * tangent
             ok, z_new, f_new, jac_new, f_tau_new, iterations = newton(
                 evaluate, cheap, z_guess, target, tolerance, settings.max_newton_iterations,
-                (None, jac, f_tau), exact=False)
+                (None, jac, f_tau), False, BALANCE * evaluate.cost_ratio())
             if not ok:
                 evaluate.check()
                 rejected += 1
