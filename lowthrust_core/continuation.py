@@ -31,11 +31,12 @@ SHRINK = 0.5
 QUASI_NEWTON_CONTRACTION = 0.5
 """A quasi-Newton (Broyden) iteration must reduce the residual at least by this factor to go
 on without a full evaluation."""
-UPDATES_PER_EVALUATION = 4
-"""Residual-only evaluations worth one full evaluation, until both have been timed."""
-BALANCE = 0.5
-"""Slowly contracting quasi-Newton iterations may cost this fraction of a full evaluation
-(measured wall times) before a full one is made."""
+RESIDUAL_BUDGET = 10
+"""Residual-only evaluations that slowly contracting quasi-Newton iterations may make since
+the last full evaluation before a full one is made: about half the cost of a full one (a
+propagation with variational equations costs 15 (power-limited) to 40 (fuel-optimal, 200
+revolutions) residual-only ones, docs/benchmarks.md). A constant, not a measured wall time,
+so that a solve takes the same path whatever the machine's load."""
 
 
 class Cancelled(Exception):
@@ -86,8 +87,6 @@ class _Tracker:
         self.started = time.perf_counter()
         self.evaluations = 0
         self.residual_evaluations = 0
-        self.seconds = [0.0, 0.0]
-        """Wall time [s] of the full and of the residual-only evaluations."""
 
     def elapsed_s(self):
         return time.perf_counter() - self.started
@@ -108,28 +107,13 @@ class _Tracker:
     def __call__(self, z, tau):
         self.check()
         self.evaluations += 1
-        started = time.perf_counter()
-        try:
-            return self.system(z, tau)
-        finally:
-            self.seconds[0] += time.perf_counter() - started
+        return self.system(z, tau)
 
     def residual(self, z, tau):
         """Evaluate f alone through the system's cheaper `residual`, when it has one."""
         self.check()
         self.residual_evaluations += 1
-        started = time.perf_counter()
-        try:
-            return self.system.residual(z, tau)
-        finally:
-            self.seconds[1] += time.perf_counter() - started
-
-    def cost_ratio(self):
-        """Return the mean wall time of a full evaluation over that of a residual-only one."""
-        if not (self.evaluations and self.residual_evaluations and self.seconds[1] > 0.0):
-            return UPDATES_PER_EVALUATION
-        full_s = self.seconds[0] / self.evaluations
-        return full_s / (self.seconds[1] / self.residual_evaluations)
+        return self.system.residual(z, tau)
 
 
 def _max_abs(f):
@@ -142,7 +126,7 @@ def _broyden(jac, dz, df):
 
 
 def newton(evaluate, residual_only, z, tau, tolerance, max_iterations, first=None,
-           exact=True, budget=UPDATES_PER_EVALUATION):
+           exact=True):
     """
     Newton iterations on f(., tau) from z, quasi-Newton between full evaluations.
 
@@ -152,12 +136,12 @@ def newton(evaluate, residual_only, z, tau, tolerance, max_iterations, first=Non
     Broyden's update of J (Dennis and Schnabel, Numerical Methods for Unconstrained
     Optimization and Nonlinear Equations, SIAM 1996, section 8.1), for as long as each one
     divides the residual by at least 1/QUASI_NEWTON_CONTRACTION, or at least reduces it while
-    fewer than `budget` residual-only evaluations (the cost of a full one, in residual-only
-    ones, times BALANCE) were made since the last full evaluation. Otherwise J is evaluated in
-    full at the better of the last two points. Iterations stop when max|f| <= tolerance,
-    when a step with a freshly evaluated J does not reduce the residual, after
-    max_iterations + 1 full evaluations or (max_iterations + 1) * budget updates, or when an
-    evaluation fails (non-finite values).
+    fewer than RESIDUAL_BUDGET residual-only evaluations were made since the last full
+    evaluation. Otherwise J is evaluated in full at the better of the last two points.
+    Iterations stop when max|f| <= tolerance, when a step with a freshly evaluated J does not
+    reduce the residual, after max_iterations + 1 full evaluations or
+    (max_iterations + 1) * RESIDUAL_BUDGET updates, or when an evaluation fails (non-finite
+    values).
 
     `first`, when given, is (f, J, f_tau) known at z (f None: not yet evaluated); `exact`
     says whether that J was evaluated at z, or is only valid near z (the predictor's, or the
@@ -174,18 +158,17 @@ def newton(evaluate, residual_only, z, tau, tolerance, max_iterations, first=Non
         f = residual_only(z, tau) if f is None else f
     full = int(first is None or exact)
     fresh, updates, since = full == 1, 0, 0
-    budget = max(budget, UPDATES_PER_EVALUATION)
     residual = _max_abs(f)
     while residual > tolerance:
         if (not np.isfinite(residual) or not np.all(np.isfinite(jac))
-                or updates >= (max_iterations + 1) * budget):
+                or updates >= (max_iterations + 1) * RESIDUAL_BUDGET):
             break
         step = -np.linalg.lstsq(jac, f, rcond=None)[0]
         f_new = residual_only(z + step, tau)
         residual_new = _max_abs(f_new)
         updates, since = updates + 1, since + 1
         if residual_new < residual and (residual_new < QUASI_NEWTON_CONTRACTION * residual
-                                        or since < budget):
+                                        or since < RESIDUAL_BUDGET):
             jac = _broyden(jac, step, f_new - f)
             z, f, residual, fresh = z + step, f_new, residual_new, False
             continue
@@ -234,8 +217,7 @@ def continue_to_one(system, z0, settings, progress=None, cancel=None, start=None
         exact = start is None
         ok, z, f, jac, f_tau, _ = newton(
             evaluate, cheap, z, 0.0, settings.corrector_tolerance,
-            settings.max_newton_iterations, None if exact else (None, *start), exact,
-            BALANCE * evaluate.cost_ratio())
+            settings.max_newton_iterations, None if exact else (None, *start), exact)
         residual = _max_abs(f)
         if not ok:
             evaluate.check()
@@ -248,8 +230,7 @@ def continue_to_one(system, z0, settings, progress=None, cancel=None, start=None
                 ok, z, f, jac, f_tau, _ = newton(evaluate, cheap, z, 1.0,
                                                  settings.final_tolerance,
                                                  settings.max_newton_iterations,
-                                                 (f, jac, f_tau), exact,
-                                                 BALANCE * evaluate.cost_ratio())
+                                                 (f, jac, f_tau), exact)
                 residual = _max_abs(f)
             if not ok:
                 evaluate.check()
@@ -265,7 +246,7 @@ def continue_to_one(system, z0, settings, progress=None, cancel=None, start=None
             z_guess = z + (target - tau) * tangent
             ok, z_new, f_new, jac_new, f_tau_new, iterations = newton(
                 evaluate, cheap, z_guess, target, tolerance, settings.max_newton_iterations,
-                (None, jac, f_tau), False, BALANCE * evaluate.cost_ratio())
+                (None, jac, f_tau), exact=False)
             if not ok:
                 evaluate.check()
                 rejected += 1
