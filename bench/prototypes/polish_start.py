@@ -8,7 +8,7 @@ at the same point has one (`ContinuationResult.jacobian`, at the continuation's 
 tolerance) and the final problem does not depend on tau, so `continuation.continue_to_one(...,
 start=(jacobian, zeros))` checks the start by the residual alone and evaluates the Jacobian
 only if the quasi-Newton iterations stop contracting. The change in solver.py it stands for:
-`_Run.continue_stage` takes `start=None` and passes it to `continue_to_one`, and the two
+`Run.continue_stage` takes `start=None` and passes it to `continue_to_one`, and the two
 polish calls (`_power_limited`, `_constant_thrust`) pass
 `start=(result.jacobian, np.zeros(len(result.z)))` of the stage that ended there; and
 `PowerLimitedProblem.__init__` sets `self.last_steps = 0` (as `ConstantThrustProblem` does),
@@ -18,11 +18,13 @@ since a polish may now make no variational propagation.
 from lowthrust_core import continuation, solver
 import numpy as np
 
-_original = solver._Run.continue_stage
+RUN = getattr(solver, 'Run', None) or solver._Run
+"""The solve-run class of solver.py (`_Run` before the problem registry, `Run` since)."""
+_original = RUN.continue_stage
 
 
 def continue_stage(self, label, problem, system, z0, final_tolerance, set_up=0):
-    """Run the stage as `solver._Run.continue_stage`; a polish starts from the last Jacobian."""
+    """Run the stage as `RUN.continue_stage`; a polish starts from the last Jacobian."""
     problem.last_steps = getattr(problem, 'last_steps', 0)
     previous = getattr(self, 'last_result', None)
     if label != 'polish' or previous is None or not previous.converged:
@@ -42,4 +44,4 @@ def continue_stage(self, label, problem, system, z0, final_tolerance, set_up=0):
     return result
 
 
-solver._Run.continue_stage = continue_stage
+RUN.continue_stage = continue_stage
