@@ -32,7 +32,7 @@ import time
 import numpy as np
 from scipy.optimize import brentq
 
-from . import certificate, contract, end_conditions, integrators
+from . import certificate, continuation, contract, end_conditions, integrators
 from .integrators import reset
 from .power_limited import costate_scale, Geometry, PowerLimited
 
@@ -520,8 +520,10 @@ class ConstantThrust(contract.Problem):
             problem = run.problem(self.shooting, coarse=False)
             problem.set_stage(*final_path(self.stages()[-1][1]))
             z = warm[problem.free] if z is None else z
+            start = (continuation.polish_start(result)
+                     if result is not None and result.converged else None)
             label = 'polish' if result is not None else label
-            result = run.continue_stage(label, problem, problem.system(), z, None)
+            result = run.continue_stage(label, problem, problem.system(), z, None, start=start)
         costates = problem.full_costates(result.z)
         if result.converged and not paper:
             result, problem, free = end_conditions.free_end_stage(run, self.end_shooting,

@@ -228,7 +228,7 @@ def free_end_stage(run, factory, start):
     if result.converged and run.polish:
         problem = run.problem(factory, coarse=False)
         result = run.continue_stage('polish', problem, problem.system(result.z, final=True),
-                                    result.z, None)
+                                    result.z, None, start=continuation.polish_start(result))
     if result.converged and conditions.free_range:
         result = _check_range_minimum(run, conditions, result)
     return result, problem, conditions.split(result.z)[0]

@@ -65,6 +65,7 @@ class PowerLimitedProblem:
         self.pars = self.compiled.layout.par_values(
             {'sigma': self.sigma, **self.geometry.force_values})
         self.interrupt = integrators.NO_INTERRUPT
+        self.last_steps = 0
 
     def full_costates(self, z):
         """Six costates from the unknowns z (zeros where the problem is reduced)."""
@@ -390,5 +391,5 @@ class PowerLimited(contract.Problem):
         if result.converged and run.polish and final:
             problem = run.problem(PowerLimitedProblem, coarse=False)
             result = run.continue_stage('polish', problem, problem.fixed_target(), result.z,
-                                        None)
+                                        None, start=continuation.polish_start(result))
         return result, problem.full_costates(result.z)

@@ -85,7 +85,8 @@ class Solution:
             'message': self.message,
             'max_residual': float(self.max_residual),
             'tau': float(self.tau),
-            'revolutions': float((g.kf - g.k0) / (2.0 * np.pi)),
+            'revolutions': float(spec.revolutions if spec.angular_range == 'fixed'
+                                 else (g.kf - g.k0) / (2.0 * np.pi)),  # the range flown
             'final_true_longitude_deg': float(np.degrees(g.kf + samples['mee_lk'][-1, 5])),
             'time_of_flight_days': float(fine.time_s[-1] / 86400.0),
             'energy_cost_m2_s3': (None if energy is None

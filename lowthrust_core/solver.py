@@ -75,8 +75,15 @@ class Run:
         return (self.spec.solver['corrector_tolerance'] if self.polish
                 else self.spec.solver['residual_tolerance'])
 
-    def continue_stage(self, label, problem, system, z0, final_tolerance, set_up=0):
-        """Run one continuation stage and record it (set_up: propagations made before)."""
+    def continue_stage(self, label, problem, system, z0, final_tolerance, set_up=0,
+                       start=None):
+        """
+        Run one continuation stage and record it (set_up: propagations made before).
+
+        :param start: optional (df/dz, df/dtau) valid near z0 (`continuation.continue_to_one`),
+            for a polish the Jacobian of the stage that ended at z0
+            (`continuation.polish_start`).
+        """
         remaining = self.spec.solver['time_budget_s'] - (time.perf_counter() - self.started)
         settings = continuation_settings(self.spec, max(remaining, 1e-3), final_tolerance)
         counted = _Counted(system)
@@ -86,7 +93,7 @@ class Run:
             self.progress(tau, residual, step, label, done + counted.count)
         result = continuation.continue_to_one(
             counted, z0, settings, None if self.progress is None else stage_progress,
-            self.cancel)
+            self.cancel, start)
         self.stats['continuation_steps'] += result.steps
         self.stats['rejected_steps'] += result.rejected_steps
         self.stats['propagations'] += result.evaluations + set_up
