@@ -242,8 +242,11 @@ def run_sweep(args, stdout, stderr):
     parameter, text = next((name, getattr(args, name)) for name in sweep.PARAMETERS
                            if getattr(args, name) is not None)
     try:
-        spec = spec_module.load(args.file, args.overrides)
         values = sweep.parse_range(text)
+        # The base carries the first member's value: a spec may need the swept key (a free
+        # range and a free longitude are valid only with a fixed flight time).
+        first = f'{sweep.PARAMETERS[parameter][0]}={values[0]!r}'
+        spec = spec_module.load(args.file, list(args.overrides) + [first])
         for value in values:
             spec_module.parse(sweep.member_dict(spec.as_dict(), sweep.PARAMETERS[parameter][0],
                                                 value))
