@@ -473,9 +473,17 @@ class ConstantThrust(contract.Problem):
         Solve from the power-limited solution (sigma = T c, l_m0 = 0) through the stages.
 
         Seven warm costates are corrected by Newton on the final problem; six start the
-        power-limited stage.
+        power-limited stage; with end conditions past the paper's, the seven followed by
+        K_f and l_t (`Solution.restart_costates`) are corrected by Newton on the end
+        conditions directly.
         """
         warm = None if warm is None else np.asarray(warm, dtype=float)
+        extras = end_conditions.extra_count(self.spec)
+        if warm is not None and extras and len(warm) == len(COSTATES) + extras:
+            solution = self._warm_end(run, warm)
+            if solution is not None:
+                return solution
+            warm = warm[:len(COSTATES)]
         if warm is not None and len(warm) == len(COSTATES):
             return self._continue(run, warm, None)
         result, costates = PowerLimited(self.spec).solve_stage(run, warm, final=False)
@@ -531,6 +539,26 @@ class ConstantThrust(contract.Problem):
             label = run.stages[-1]['stage']
             problem = problem.solved(result.z)
             costates = problem.full_costates(free)
+        return self._finish(run, result, problem, costates, label)
+
+    def _warm_end(self, run, warm):
+        """Newton on the end conditions from restart values; None when it does not converge."""
+        problem = run.problem(self.end_shooting, coarse=False)
+        extras = list(warm[len(COSTATES):])
+        conditions = problem.conditions
+        k_final = extras.pop(0) if conditions.free_range else conditions.geometry.kf
+        l_t = extras.pop(0) if conditions.timed else 0.0
+        z = conditions.join(warm[problem.free], k_final, l_t)
+        result = run.continue_stage('warm_start', problem, problem.system(z, final=True), z,
+                                    None)
+        if not result.converged and result.status not in ('cancelled', 'time_budget'):
+            return None
+        problem = problem.solved(result.z)
+        costates = problem.full_costates(conditions.split(result.z)[0])
+        return self._finish(run, result, problem, costates, 'warm_start')
+
+    def _finish(self, run, result, problem, costates, label):
+        """Build the Solution of the last stage, certified when it converged."""
         solution = run.solution(result.converged, result.status, run.message(result, label),
                                 result.max_residual, result.tau, costates,
                                 ConstantThrustTrajectory(problem, costates), finish=False)

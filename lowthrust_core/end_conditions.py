@@ -204,6 +204,11 @@ STAGE = 'end_conditions'
 """Label of the continuation stage that frees the end."""
 
 
+def extra_count(spec):
+    """Unknowns past the costates of a spec's end conditions: K_f (free range), l_t (timed)."""
+    return int(spec.angular_range == 'free') + int(spec.time_of_flight_days is not None)
+
+
 def free_end_stage(run, factory, start):
     """
     Continue from the paper's solution to the spec's end conditions, then polish.

@@ -38,6 +38,20 @@ class Solution:
     stats: dict = field(default_factory=dict)
     certificate: dict = None
 
+    def restart_costates(self):
+        """
+        Initial costates, then K_f [rad] (a free range) and l_t (a fixed time).
+
+        What `solver.solve(..., initial_costates=...)` needs to restart the same problem, or a
+        neighbour of it, by Newton alone (a sweep's warm start).
+        """
+        extra = []
+        if self.spec.angular_range == 'free':
+            extra.append(self.trajectory.geometry.kf)
+        if self.spec.time_of_flight_days is not None:
+            extra.append(self.trajectory.time_costate or 0.0)
+        return np.concatenate([self.costates, extra])
+
     def longitudes(self, step_deg):
         """Uniform grid of K [rad] from K0 to Kf with at most step_deg between samples."""
         g = self.trajectory.geometry

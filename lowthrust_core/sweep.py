@@ -150,7 +150,8 @@ def _attempt(data, key, value, costates, certify):
         if not solution.converged:
             return None, None, propagations, f'{solution.status}: {solution.message}'
         # Summarise at once: the trajectory samples with the process's cached integrators.
-        return solution.summary(), [float(c) for c in solution.costates], propagations, None
+        return (solution.summary(), [float(c) for c in solution.restart_costates()],
+                propagations, None)
     except Exception as error:  # noqa: B902 - a failing member is a result, never lost
         return None, None, 0, f'error: {type(error).__name__}: {error}'
 
