@@ -474,8 +474,8 @@ class ConstantThrust(contract.Problem):
 
         Seven warm costates are corrected by Newton on the final problem; six start the
         power-limited stage; with end conditions past the paper's, the seven followed by
-        K_f and l_t (`Solution.restart_costates`) are corrected by Newton on the end
-        conditions directly.
+        K_f and l_t (`Solution.restart_costates`) start the end conditions' continuation
+        directly.
         """
         warm = None if warm is None else np.asarray(warm, dtype=float)
         extras = end_conditions.extra_count(self.spec)
@@ -542,15 +542,24 @@ class ConstantThrust(contract.Problem):
         return self._finish(run, result, problem, costates, label)
 
     def _warm_end(self, run, warm):
-        """Newton on the end conditions from restart values; None when it does not converge."""
+        """
+        Continue the end conditions from restart values; None when that does not converge.
+
+        The residual homotopy R(z) - (1 - tau) R(z_warm) from the neighbour's solution: its
+        only non-zero rows at tau = 0 are those the neighbour differs in (a fixed time, a
+        thrust), so a near neighbour is reached in one step and a farther one in several.
+        """
         problem = run.problem(self.end_shooting, coarse=False)
         extras = list(warm[len(COSTATES):])
         conditions = problem.conditions
         k_final = extras.pop(0) if conditions.free_range else conditions.geometry.kf
         l_t = extras.pop(0) if conditions.timed else 0.0
         z = conditions.join(warm[problem.free], k_final, l_t)
-        result = run.continue_stage('warm_start', problem, problem.system(z, final=True), z,
-                                    None)
+        try:
+            system = problem.system(z)
+        except integrators.IntegrationError:
+            return None
+        result = run.continue_stage('warm_start', problem, system, z, None, set_up=1)
         if not result.converged and result.status not in ('cancelled', 'time_budget'):
             return None
         problem = problem.solved(result.z)

@@ -235,3 +235,23 @@ def test_residual_alone_equals_the_variational_residual(path, keys):
         cheap = problem.terminal_residual
     z = problem.conditions.join(costates, problem.geometry.kf + 0.02, 0.01)
     assert_allclose(cheap(z), problem.shoot(z)[0], rtol=1e-10, atol=1e-12)
+
+
+@pytest.mark.slow
+def test_a_variant_restarts_in_one_stage_from_its_restart_costates():
+    """Costates, K_f and l_t of a fixed-time free-range solution warm-start a neighbour."""
+    overrides = ['spacecraft.thrust_n=4.0', 'revolutions=5', 'angular_range=free']
+    first = lc.solve(lc.load(SEED_C, overrides))
+    assert first.converged, first.message
+    days = first.summary()['time_of_flight_days'] * 1.005
+    spec = lc.load(SEED_C, overrides + [f'time_of_flight_days={days!r}'])
+    seed = lc.solve(spec)
+    assert seed.converged, seed.message
+    restart = seed.restart_costates()
+    assert len(restart) == 7 + 2
+    neighbour = lc.solve(lc.load(SEED_C, overrides + [f'time_of_flight_days={days * 1.002!r}']),
+                         initial_costates=restart)
+    assert neighbour.converged, neighbour.message
+    assert [stage['stage'] for stage in neighbour.stats['stages']] == ['warm_start']
+    assert neighbour.summary()['time_of_flight_days'] == pytest.approx(days * 1.002, rel=1e-10)
+    assert neighbour.stats['propagations'] <= 6
