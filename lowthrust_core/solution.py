@@ -40,7 +40,7 @@ class Solution:
 
     def restart_costates(self):
         """
-        Initial costates, then K_f [rad] (a free range) and l_t (a fixed time).
+        Return the initial costates, then K_f [rad] (a free range) and l_t (a fixed time).
 
         What `solver.solve(..., initial_costates=...)` needs to restart the same problem, or a
         neighbour of it, by Newton alone (a sweep's warm start).

@@ -192,6 +192,15 @@ def test_plan_transfer_then_the_latched_topics_carry_the_request_id(node):
     assert not again.accepted and 'request_id' in again.message
 
 
+USED_ID = 'used-id'
+"""A request id that `use_the_id` has the node solve first (a second use is refused)."""
+
+
+def use_the_id(client):
+    """Have the node solve USED_ID once, whatever ran before (a repeat is refused: used)."""
+    client.optimise_transfer(goal(overrides=SHORT, request_id=USED_ID), timeout=120.0)
+
+
 BAD_REQUESTS = [
     ({'overrides': ['initial_orbit.perigee_altitude_km=-100.0']},
      'initial_orbit.perigee_altitude_km'),
@@ -204,7 +213,7 @@ BAD_REQUESTS = [
     ({'transfer_yaml': '- a list\n- not a transfer\n'}, 'transfer_yaml'),
     ({'transfer_yaml': 'problem: power_limited\nrevolutions: 3.0\n'}, 'initial_orbit'),
     ({'overrides': ['revolutions=3.0', 'revolutions']}, 'overrides[1]'),
-    ({'request_id': 'action-1'}, 'request_id'),
+    ({'request_id': USED_ID}, 'request_id'),
     ({'overrides': ['final_longitude=free', 'angular_range=free']}, 'time_of_flight_days'),
     ({'overrides': ['central_body.j2=-1e-3']}, 'central_body.j2'),
 ]
@@ -213,6 +222,7 @@ BAD_REQUESTS = [
 
 def test_validate_transfer_names_the_field_of_each_bad_request(node):
     client = node.client
+    use_the_id(client)
     for fields, field in BAD_REQUESTS:
         started = time.monotonic()
         response = client.validate(**fields)
@@ -227,7 +237,8 @@ def test_validate_transfer_names_the_field_of_each_bad_request(node):
 
 def test_twenty_bad_goals_then_a_good_one(node):
     client = node.client
-    infeasible = [['revolutions=0.2'], ['solver.time_budget_s=0.1']]
+    infeasible = [['revolutions=0.01'], ['solver.time_budget_s=0.1']]  # a stall, the budget
+    use_the_id(client)
     outcomes = []
     started = time.monotonic()
     for index in range(20):

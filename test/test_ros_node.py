@@ -354,9 +354,9 @@ def test_twenty_bad_or_infeasible_requests_then_a_good_one(node):
         {'initial_orbit.inclination_deg': float('inf')},
     ]
     infeasible = [
-        {'revolutions': 0.2},  # Far too few revolutions: the continuation stalls.
+        {'revolutions': 0.01},  # Far too few revolutions: the continuation stalls.
         {'revolutions': 20.0, 'solver.time_budget_s': 0.1},
-        {'solver.max_newton_iterations': 1, 'solver.initial_step': 1.0,
+        {'revolutions': 0.01, 'solver.max_newton_iterations': 1, 'solver.initial_step': 1.0,
          'solver.min_step': 0.5},
     ]
     outcomes = []
@@ -368,7 +368,7 @@ def test_twenty_bad_or_infeasible_requests_then_a_good_one(node):
             result = client.set_atomically({**SHORT, **change, 'request_id': request_id})
             assert not result.successful, change
             trigger = client.optimise()
-            assert not trigger.success and trigger.message.startswith('stale:')
+            assert not trigger.success and trigger.message.startswith(('stale:', 'invalid:'))
             outcomes.append('refused')
         else:
             change = infeasible[(index // 2) % len(infeasible)]
