@@ -72,6 +72,7 @@ def test_bad_set_exits_non_zero_naming_the_field(override, field):
     ('central_body.j2=.inf', 'central_body.j2'),
     ('central_body.j2_radius_km=0', 'central_body.j2_radius_km'),
 ])
+@pytest.mark.slow  # a new process each
 def test_bad_j2_exits_non_zero_naming_the_field(override, field):
     done = run_cli('solve', SEED_20, '--json', '--set', override)
     assert done.returncode == cli.EXIT_INVALID
@@ -180,6 +181,7 @@ def test_installed_command_runs_the_checkout_of_the_venv_it_is_called_through(tm
     assert done.returncode == 2 and f'no lowthrust_core in {checkouts[1]}' in done.stderr
 
 
+@pytest.mark.slow  # a new process
 def test_a_closed_stdout_ends_quietly():
     """Piped into a reader that is gone (head that stopped): exit 141, no traceback."""
     done = subprocess.run(

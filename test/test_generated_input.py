@@ -29,6 +29,8 @@ from lowthrust_core import cli, spec as spec_module
 import pytest
 import yaml
 
+pytestmark = pytest.mark.slow  # hundreds of generated examples: make test, not test-fast
+
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 CASE_FILES = sorted((ROOT / 'config' / 'transfers').glob('*.yaml'))
 CASES = {path.name: spec_module.read_file(path) for path in CASE_FILES}
@@ -214,7 +216,6 @@ def test_mutated_case_files(name, data):
     check_outcome(status, out, err, elapsed, path, document)
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize('content', [
     b'\xff\xfe\x00binary', b'', b'[' * 5000, b'revolutions: ' + b'9' * 5000,
     CASE_FILES[0].read_bytes().replace(b'revolutions: ', b'revolutions: -'),
