@@ -22,7 +22,7 @@ class ProgressBar:
         self.label = label
         self.started = time.perf_counter()
         self.done = self.total = self.solved = self.failed = 0
-        self.tty = bool(getattr(self.stream, 'isatty', lambda: False)())
+        self.tty = bool(self.stream.isatty())  # every text stream has it (io.IOBase)
 
     def __call__(self, row, done, total):
         """Draw the state after `row` (None: the start, with `done` members resumed)."""
