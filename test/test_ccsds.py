@@ -94,6 +94,7 @@ def test_case_c_ocm_carries_the_30_thrust_arcs_acceleration_and_mass(case_c):
     assert delta_mass == pytest.approx(-case_c.summary['propellant_kg'], abs=1e-3)
 
 
+@pytest.mark.slow  # a solve and the files of two commands
 def test_power_limited_messages_from_the_cli_and_load_export(tmp_path):
     directory = tmp_path / 'a3'
     err = io.StringIO()

@@ -59,7 +59,7 @@ def test_power_limited_end_jacobian_matches_central_differences(keys):
 
 @pytest.mark.parametrize('problem_name, keys', [
     ('fuel_optimal', {'angular_range': 'free', 'time_of_flight_days': 3.0}),
-    ('fuel_optimal', {'final_longitude': 'free'}),
+    pytest.param('fuel_optimal', {'final_longitude': 'free'}, marks=pytest.mark.slow),
     ('min_time', {'angular_range': 'free', 'final_longitude': 'free'}),
 ])
 def test_constant_thrust_end_jacobian_matches_central_differences(problem_name, keys):

@@ -24,6 +24,7 @@ def keplerian_certificate(solution):
         dataclasses.replace(solution, spec=dataclasses.replace(solution.spec, j2=0.0)))
 
 
+@pytest.mark.slow  # a solve with the J2 systems compiled
 def test_case_a_with_j2_converges_and_is_certified():
     spec = lc.load(SEED_A_J2)
     assert spec.j2 == EARTH_J2

@@ -227,6 +227,7 @@ def test_load_puts_back_a_directory_left_aside(om_saved, tmp_path):
     assert_array_equal(saved.costates, om_saved.costates)
 
 
+@pytest.mark.slow  # a solve and its figures
 def test_a_refused_constant_thrust_solve_is_saved_and_drawn_as_power_limited(tmp_path):
     spec = lc.load(ROOT / OT_CASE[0], ['revolutions=3', 'spacecraft.thrust_n=0.05'])
     solution = lc.solve(spec)
