@@ -16,9 +16,9 @@ sample step [deg]) or ('stop',). Worker -> parent events:
 - ('done', request_id, outcome, message, summary dict, Profile or None), outcome one of
   'succeeded', 'failed', 'cancelled'.
 
-Cancellation: a multiprocessing Event that the parent sets and `solve` polls through its
-`cancel` hook (before each propagation). A worker that dies is detected by the parent
-(`alive`) and replaced with `restart`.
+Cancellation: a byte of shared memory (no lock) that the parent sets and `solve` polls
+through its `cancel` hook (after every integrator step). A worker that dies is detected by
+the parent (`alive`) and replaced with `restart`.
 """
 
 import multiprocessing
@@ -45,7 +45,10 @@ class SolverWorker:
     def start(self):
         """Start a new worker process (imports lowthrust_core there, in the background)."""
         parent, child = self._context.Pipe(duplex=True)
-        self._cancel = self._context.Event()
+        # A lock-free shared byte, not an Event: the worker reads it after every integrator
+        # step, and a worker killed while holding an Event's lock would leave the node
+        # blocked for ever in set() or clear() (seen: SIGKILL during a 400-rev solve).
+        self._cancel = self._context.RawValue('b', 0)
         self._process = self._context.Process(target=serve, args=(child, self._cancel),
                                               name='lowthrust_worker', daemon=True)
         self._process.start()
@@ -69,13 +72,13 @@ class SolverWorker:
 
     def submit(self, request_id, transfer, sample_step_deg):
         """Send a solve request; the events of it come back through `poll`."""
-        self._cancel.clear()
+        self._cancel.value = 0
         self._connection.send(('solve', request_id, transfer, float(sample_step_deg)))
 
     def cancel(self):
         """Ask the running solve to stop (it returns with outcome 'cancelled')."""
         if self._cancel is not None:
-            self._cancel.set()
+            self._cancel.value = 1
 
     def poll(self):
         """Return the events that arrived (never blocks for long: reads what is there)."""
@@ -131,7 +134,7 @@ def serve(connection, cancel):
             return
         _, request_id, transfer, sample_step_deg = message
         connection.send(solve_request(request_id, transfer, sample_step_deg,
-                                      connection.send, cancel.is_set))
+                                      connection.send, lambda: cancel.value != 0))
 
 
 def solve_request(request_id, transfer, sample_step_deg, send, cancelled):

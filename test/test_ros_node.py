@@ -16,6 +16,7 @@ import os
 import signal
 import subprocess
 import time
+import uuid
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import domain_coordinator
@@ -330,15 +331,16 @@ def test_responsive_while_solving_busy_refusal_and_cancel(node, idle_afterwards)
 
 def test_worker_crash_is_reported_and_the_next_request_works(node, idle_afterwards):
     client = node.client
-    assert client.set_atomically({**LONG, 'request_id': 'crash-1'}).successful
+    crash_id = f'crash-{uuid.uuid4().hex[:8]}'  # a new id each run: the test can repeat
+    assert client.set_atomically({**LONG, 'request_id': crash_id}).successful
     assert client.optimise().success
-    pid = wait_solving(client, 'crash-1')['worker_pid']
+    pid = wait_solving(client, crash_id)['worker_pid']
     os.kill(pid, signal.SIGKILL)
     status = client.wait_for_status(
-        lambda v: v.get('request_id') == 'crash-1' and v.get('state') != 'solving', 10.0)
+        lambda v: v.get('request_id') == crash_id and v.get('state') != 'solving', 10.0)
     assert status['state'] == 'failed' and 'crashed' in status['status_message'], status
     started = time.monotonic()
-    response, result = client.request(SHORT, 'after-crash', timeout=120.0)
+    response, result = client.request(SHORT, f'after-{crash_id}', timeout=120.0)
     measured('first short request after a worker crash (cold worker) [s]',
              round(time.monotonic() - started, 3))
     assert result is not None and result.state == 'succeeded', response.message
