@@ -6,7 +6,7 @@ The documentation's cross-references resolve, and code cites only what a reader 
   spaces as hyphens, repeated headings numbered -1, -2, ...).
 - Code, tests, benchmarks and case files cite no issue numbers (readers of the repository
   cannot open them), every docs/*.md file they name exists, and every "docs/method.md,
-  pitfall N" they cite is a numbered item of the Pitfalls section of docs/method.md.
+  section 7, pitfall N" they cite is a numbered item of the Pitfalls section of docs/method.md.
 """
 
 import pathlib
@@ -26,7 +26,7 @@ HTML_COMMENT = re.compile(r'<!--.*?-->', re.DOTALL)
 LINK = re.compile(r'(?<!!)\[[^\]]*\]\(([^)\s]+)(?:\s+"[^"]*")?\)')
 ISSUE_CITATION = re.compile(r'\bissues?\s+#?\d', re.IGNORECASE)
 DOCS_PATH = re.compile(r'\bdocs/[\w.-]+\.md\b')
-PITFALL_CITATION = re.compile(r'docs/method\.md,\s+pitfall\s+(\d+)')
+PITFALL_CITATION = re.compile(r'docs/method\.md,\s+section\s+7,\s+pitfall\s+(\d+)')
 
 
 def prose_lines(text):
@@ -151,6 +151,6 @@ def test_pitfalls_cited_in_code_are_numbered_in_method_md():
     cited = {(path.relative_to(ROOT).as_posix(), int(n))
              for path in source_files()
              for n in PITFALL_CITATION.findall(path.read_text(encoding='utf-8'))}
-    assert cited, 'no code cites docs/method.md, pitfall N'
+    assert cited, 'no code cites docs/method.md, section 7, pitfall N'
     unknown = sorted(item for item in cited if item[1] not in numbers)
     assert not unknown, unknown
