@@ -109,32 +109,45 @@ class ConstantThrustProblem:
     def shoot(self, z, tau):
         """Terminal values y = (x(Kf)[free], l_m(Kf)), dy/dz and dy/dtau."""
         layout = self.compiled.layout
-        pars = self.parameters(tau)
-        ta = reset(self.compiled.integrator,
-                   layout.initial_state(self.initial_values(self.full_costates(z))),
-                   self.start(), pars)
-        self.last_steps = self._propagate(ta)
-        final = ta.state[:len(layout.states)].copy()
-        phi = layout.sensitivities(ta.state)
-        if self.regularised:
-            rhs = self.compiled.functions['rhs']
-            rate = rhs(final, pars=integrators.function_pars(rhs, pars))
-            k_row = layout.index('K')
-            phi = phi - np.outer(rate, phi[k_row]) / rate[k_row]
+        final, phi, _ = self.propagate_variations(self.full_costates(z), self.parameters(tau))
         columns = [layout.arguments.index(COSTATES[i]) for i in self.free]
         jac = phi[np.ix_(self.rows, columns)]
         return final[self.rows], jac, phi[self.rows, layout.arguments.index('tau')]
 
     def terminal(self, z, tau):
         """Return the terminal values y alone, without variational equations (cheaper)."""
+        return self.propagate_extremal(self.full_costates(z), self.parameters(tau))[self.rows]
+
+    def propagate_variations(self, costates, pars):
+        """
+        Propagate the extremal of seven costates with its variations to K = Kf.
+
+        :return: (final state, its sensitivities to the layout's arguments at K = Kf, in s
+            corrected for the moving end point, and the rates d state/dK there in s, else
+            None).
+        """
+        layout = self.compiled.layout
+        ta = reset(self.compiled.integrator, layout.initial_state(self.initial_values(costates)),
+                   self.start(), pars)
+        self.last_steps = self._propagate(ta)
+        final = ta.state[:len(layout.states)].copy()
+        phi = layout.sensitivities(ta.state)
+        if not self.regularised:
+            return final, phi, None
+        rhs = self.compiled.functions['rhs']
+        rate = rhs(final, pars=integrators.function_pars(rhs, pars))
+        k_row = layout.index('K')
+        return final, phi - np.outer(rate, phi[k_row]) / rate[k_row], rate / rate[k_row]
+
+    def propagate_extremal(self, costates, pars):
+        """Propagate the extremal alone (no variations, time quadrature) to K = Kf: its state."""
         compiled = integrators.constant_thrust_extremal(
             self.spec.solver['integrator_tolerance'], self.form, self.regularised, self.homotopy,
-            self.geometry.perturbations)
-        reset(compiled.integrator,
-              compiled.layout.initial_state(self.initial_values(self.full_costates(z))),
-              self.start(), self.parameters(tau))
+            self.geometry.perturbations, self.timed)
+        reset(compiled.integrator, compiled.layout.initial_state(self.initial_values(costates)),
+              self.start(), pars)
         self._propagate(compiled.integrator)
-        return compiled.integrator.state[self.rows].copy()
+        return compiled.integrator.state.copy()
 
     def _propagate(self, ta):
         """Propagate a reset integrator to K = Kf (event in s, or end time in K); steps taken."""
@@ -176,29 +189,27 @@ class ConstantThrustEnd(ConstantThrustProblem):
 
     def end_state(self, z):
         """Propagate the unknowns z to K_f: an `end_conditions.EndState`."""
+        costates, pars = self._set_end(z)
+        final, phi, k_rates = self.propagate_variations(self.full_costates(costates), pars)
+        if k_rates is None:  # integrated in K: the rates are the right-hand side itself
+            rhs = self.compiled.functions['rhs']
+            k_rates = rhs(final, pars=integrators.function_pars(rhs, pars),
+                          time=self.pars['k_final'])
+        return end_conditions.EndState(self.compiled.layout, final, phi, k_rates,
+                                       self.pars['k_final'], self._end_values(final, pars))
+
+    def _set_end(self, z):
+        """Set K_f and l_t of the unknowns z; return (free costates, parameter vector)."""
         costates, k_final, l_t = self.conditions.split(z)
         self.pars.update(k_final=k_final)
         if self.timed:
             self.pars[integrators.TIME_COSTATE] = l_t
-        layout = self.compiled.layout
-        pars = self.parameters(1.0)
-        ta = reset(self.compiled.integrator,
-                   layout.initial_state(self.initial_values(self.full_costates(costates))),
-                   self.start(), pars)
-        self.last_steps = self._propagate(ta)
-        final = ta.state[:len(layout.states)].copy()
-        phi = layout.sensitivities(ta.state)
-        rhs = self.compiled.functions['rhs']
-        if self.regularised:
-            rate = rhs(final, pars=integrators.function_pars(rhs, pars))
-            k_row = layout.index('K')
-            phi = phi - np.outer(rate, phi[k_row]) / rate[k_row]
-            k_rates = rate / rate[k_row]
-        else:
-            k_rates = rhs(final, pars=integrators.function_pars(rhs, pars), time=k_final)
-        values = self.end_function(np.append(final[:14], k_final),
-                                   pars=integrators.function_pars(self.end_function, pars))
-        return end_conditions.EndState(layout, final, phi, k_rates, k_final, values)
+        return costates, self.parameters(1.0)
+
+    def _end_values(self, final, pars):
+        """(H, its gradient, dH/dK, dt/dK) at the final state."""
+        return self.end_function(np.append(final[:14], self.pars['k_final']),
+                                 pars=integrators.function_pars(self.end_function, pars))
 
     def shoot(self, z):
         """Terminal residual R(z) and dR/dz of the end conditions."""
@@ -206,22 +217,12 @@ class ConstantThrustEnd(ConstantThrustProblem):
 
     def terminal_residual(self, z):
         """Terminal residual R(z) alone, from the extremal without variational equations."""
-        costates, k_final, l_t = self.conditions.split(z)
-        self.pars.update(k_final=k_final)
-        if self.timed:
-            self.pars[integrators.TIME_COSTATE] = l_t
-        compiled = integrators.constant_thrust_extremal(
-            self.spec.solver['integrator_tolerance'], self.form, self.regularised, self.homotopy,
-            self.geometry.perturbations, self.timed)
-        pars = self.parameters(1.0)
-        reset(compiled.integrator,
-              compiled.layout.initial_state(self.initial_values(self.full_costates(costates))),
-              self.start(), pars)
-        self._propagate(compiled.integrator)
-        final = compiled.integrator.state.copy()
-        values = self.end_function(np.append(final[:14], k_final),
-                                   pars=integrators.function_pars(self.end_function, pars))
-        end = end_conditions.EndState(compiled.layout, final, None, None, k_final, values)
+        costates, pars = self._set_end(z)
+        final = self.propagate_extremal(self.full_costates(costates), pars)
+        layout = integrators.constant_thrust_layout(self.regularised, self.geometry.perturbations,
+                                                    quadrature=True, timed=self.timed)
+        end = end_conditions.EndState(layout, final, None, None, self.pars['k_final'],
+                                      self._end_values(final, pars))
         return self.conditions.values(end)[0]
 
     def system(self, z_start, final=False):
@@ -231,11 +232,8 @@ class ConstantThrustEnd(ConstantThrustProblem):
 
     def solved(self, z):
         """Set K_f, l_t and the geometry of the unknowns z (for the trajectory)."""
-        _, k_final, l_t = self.conditions.split(z)
-        self.pars.update(k_final=k_final)
-        if self.timed:
-            self.pars[integrators.TIME_COSTATE] = l_t
-        self.geometry = Geometry(self.spec, k_final)
+        self._set_end(z)
+        self.geometry = Geometry(self.spec, self.pars['k_final'])
         return self
 
 

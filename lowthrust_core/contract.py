@@ -46,7 +46,11 @@ class Extremal(abc.ABC):
 
     def profile_at(self, k):
         """Sample the extremal at the auxiliary longitudes k [rad] as an SI `profile.Profile`."""
-        s = self.sample(k)
+        return self.profile_of(self.sample(k))
+
+    def profile_of(self, samples):
+        """Convert the canonical samples of `sample` to an SI `profile.Profile`."""
+        s = samples
         return profile.build(self.spec.units, s['k'], self.geometry.k0, s['mee_lk'], s['t'],
                              s['accel'], s['mass'], s['throttle'])
 

@@ -162,7 +162,7 @@ class EndState:
         self.sensitivities = sensitivities
         self.k_rates = k_rates
         self.k_final = k_final
-        count = (len(end_values) - 3)
+        count = len(end_values) - 3
         self.hamiltonian = float(end_values[0])
         self.hamiltonian_gradient = np.asarray(end_values[1:1 + count])
         self.hamiltonian_k = float(end_values[1 + count])

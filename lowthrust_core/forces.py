@@ -31,6 +31,8 @@ import math
 import heyoka as hy
 import numpy as np
 
+from . import dynamics
+
 
 class J2:
     """
@@ -77,11 +79,8 @@ class J2:
         """RTN acceleration (a_r, a_t, a_n) [DU/TU^2] as heyoka expressions of x at K."""
         (j2_r2,) = parameters
         p, ex, ey, ix, iy, LK = x
-        L = K + LK
+        L, q, xi, s2 = dynamics.orbit_auxiliaries(x, K)
         cos_l, sin_l = hy.cos(L), hy.sin(L)
-        q = 1.0 + ex * cos_l + ey * sin_l
-        xi = ix * sin_l - iy * cos_l
-        s2 = 1.0 + ix ** 2 + iy ** 2
         scale = j2_r2 * q ** 4 / (p ** 4 * s2 ** 2)
         return (-1.5 * scale * (s2 ** 2 - 12.0 * xi ** 2),
                 -12.0 * scale * xi * (ix * cos_l + iy * sin_l),
@@ -93,11 +92,8 @@ class J2:
         (j2_r2,) = parameters
         p, ex, ey, ix, iy, LK = x
         a_r, a_t, a_n = primer
-        L = K + LK
+        L, q, xi, s2 = dynamics.orbit_auxiliaries(x, K)
         cos_l, sin_l = hy.cos(L), hy.sin(L)
-        q = 1.0 + ex * cos_l + ey * sin_l
-        xi = ix * sin_l - iy * cos_l
-        s2 = 1.0 + ix ** 2 + iy ** 2
         return (-1.5 * j2_r2 * q / (p ** 2 * s2 ** 2)
                 * (a_r * (s2 ** 2 - 12.0 * xi ** 2)
                    + 4.0 * xi * (2.0 * a_t * (ix * cos_l + iy * sin_l) + a_n * (2.0 - s2))))

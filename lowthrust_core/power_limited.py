@@ -187,8 +187,8 @@ class PowerLimitedEnd:
         values = self.end_function(np.append(final[:12], k_final),
                                    pars=integrators.function_pars(self.end_function, pars))
         gradient = values[1:13]
-        rates = np.concatenate([gradient[6:], -gradient[:6], [values[-1]] if l_t is not None
-                                and self.conditions.timed else []])
+        rates = np.concatenate([gradient[6:], -gradient[:6],
+                                [values[-1]] if self.conditions.timed else []])
         return end_conditions.EndState(layout, final, layout.sensitivities(ta.state), rates,
                                        k_final, values)
 

@@ -115,20 +115,23 @@ class Solution:
             summary['time_costate'] = float(self.trajectory.time_costate)
         if self.certificate is not None:
             summary['certificate'] = self.certificate
-        if self.trajectory.thrust_arcs() is not None:
-            arcs = self.thrust_arcs()
+        bounds = self.trajectory.thrust_arcs()
+        if bounds is not None:
+            arcs = self.thrust_arcs(bounds)
             summary['thrust_arcs'] = arcs
             summary['thrust_arc_count'] = len(arcs)
         return summary
 
-    def thrust_arcs(self):
+    def thrust_arcs(self, bounds=None):
         """
         List the thrust arcs of a constant-thrust solution.
 
         Each arc gives its start and end in K [deg], in time since departure [days] and in
-        revolutions since departure.
+        revolutions since departure. `bounds`: the extremal's `thrust_arcs()` when already
+        located (each call locates the switches again).
         """
-        bounds = np.array(self.trajectory.thrust_arcs()).reshape(-1)
+        bounds = np.array(self.trajectory.thrust_arcs() if bounds is None else bounds)
+        bounds = bounds.reshape(-1)
         if bounds.size == 0:
             return []
         at = self.profile_at(bounds)

@@ -190,7 +190,8 @@ def profile_columns(solution, step_deg=PROFILE_STEP_DEG):
         SWITCHING_COLUMN for constant thrust), in file order.
     """
     k = solution.longitudes(step_deg)
-    history = solution.profile_at(k)
+    samples = solution.trajectory.sample(k)  # once: the profile and S come from the same run
+    history = solution.trajectory.profile_of(samples)
     position, velocity, accel = history.position_m, history.velocity_m_s, history.accel_rtn_m_s2
     columns = {
         'time_s': history.time_s, 'time_days': history.time_s / 86400.0,
@@ -208,7 +209,6 @@ def profile_columns(solution, step_deg=PROFILE_STEP_DEG):
         'x_m': position[:, 0], 'y_m': position[:, 1], 'z_m': position[:, 2],
         'vx_m_s': velocity[:, 0], 'vy_m_s': velocity[:, 1], 'vz_m_s': velocity[:, 2],
     }
-    samples = solution.trajectory.sample(k)
     if 'switching' in samples:  # an extremal with a switching function (constant thrust)
         columns[SWITCHING_COLUMN] = samples['switching']
     return columns
