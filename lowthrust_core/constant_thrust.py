@@ -152,13 +152,15 @@ class ConstantThrustProblem:
     def _propagate(self, ta):
         """Propagate a reset integrator to K = Kf (event in s, or end time in K); steps taken."""
         g = self.geometry
+        # A longer range than the geometry's (a free one) gets proportionally more steps.
+        max_steps = int(g.max_steps * max(1.0, (self.pars['k_final'] - g.k0) / (g.kf - g.k0)))
         if self.regularised:
-            outcome = ta.propagate_until(S_LIMIT, max_steps=g.max_steps, callback=self.interrupt)
+            outcome = ta.propagate_until(S_LIMIT, max_steps=max_steps, callback=self.interrupt)
             if int(outcome[0]) != -1:
                 raise integrators.IntegrationError(
                     f'fuel-optimal propagation ended with {outcome[0]} before K = Kf')
         else:
-            outcome = ta.propagate_until(self.pars['k_final'], max_steps=g.max_steps,
+            outcome = ta.propagate_until(self.pars['k_final'], max_steps=max_steps,
                                          callback=self.interrupt)
             integrators.check_outcome(outcome, 'minimum-time propagation')
         return outcome[3]
@@ -217,13 +219,16 @@ class ConstantThrustEnd(ConstantThrustProblem):
 
     def terminal_residual(self, z):
         """Terminal residual R(z) alone, from the extremal without variational equations."""
+        return self.conditions.values(self.terminal_state(z))[0]
+
+    def terminal_state(self, z):
+        """Propagate z to K_f without variational equations: an `end_conditions.EndState`."""
         costates, pars = self._set_end(z)
         final = self.propagate_extremal(self.full_costates(costates), pars)
         layout = integrators.constant_thrust_layout(self.regularised, self.geometry.perturbations,
                                                     quadrature=True, timed=self.timed)
-        end = end_conditions.EndState(layout, final, None, None, self.pars['k_final'],
-                                      self._end_values(final, pars))
-        return self.conditions.values(end)[0]
+        return end_conditions.EndState(layout, final, None, None, self.pars['k_final'],
+                                       self._end_values(final, pars))
 
     def system(self, z_start, final=False):
         """Return the residual homotopy from z_start (final: Newton on R = 0 alone)."""

@@ -24,7 +24,7 @@ import math
 
 import numpy as np
 
-from . import continuation, integrators
+from . import continuation, integrators, revolution_search
 
 TIME_COSTATE = integrators.TIME_COSTATE
 K_FINAL = 'k_final'
@@ -118,6 +118,18 @@ class EndConditions:
             rows.append(value)
             gradients.append((gradient, explicit))
         return np.array(rows), gradients
+
+    def cost(self, end):
+        """
+        Return the cost of the transfer at an `EndState` (canonical): -m(K_f), or J1.
+
+        The mass stands for the flight time of a minimum-time transfer (at full thrust
+        m = 1 - T t / c); the search over revolutions (`revolution_search`) compares costs.
+        """
+        names = end.layout.states
+        if 'm' in names:
+            return -float(end.final[names.index('m')])
+        return float(end.final[names.index('J1')])
 
     def residual(self, end):
         """
@@ -221,15 +233,15 @@ def free_end_stage(run, factory, start):
     problem = run.problem(factory)
     conditions = problem.conditions
     z0 = conditions.join(start, conditions.geometry.kf, 0.0)
-    try:
-        system = problem.system(z0)
-    except integrators.IntegrationError as error:
-        status = run.interrupt.reason or 'start_failed'
-        return (continuation.ContinuationResult(
-            z0, 0.0, False, status, f'{status} before the first step ({error})', math.inf,
-            np.full((len(z0), len(z0)), np.nan), 0, 0, 0), problem, start)
-    result = run.continue_stage(STAGE, problem, system, z0, run.stage_end_tolerance(),
-                                set_up=1)
+    if conditions.free_range and conditions.free_longitude:
+        result = revolution_search.search(run, problem, z0)
+    else:
+        try:
+            system = problem.system(z0)
+        except integrators.IntegrationError as error:
+            return start_failed(run, z0, error), problem, start
+        result = run.continue_stage(STAGE, problem, system, z0, run.stage_end_tolerance(),
+                                    set_up=1)
     if result.converged and run.polish:
         problem = run.problem(factory, coarse=False)
         result = run.continue_stage('polish', problem, problem.system(result.z, final=True),
@@ -237,6 +249,14 @@ def free_end_stage(run, factory, start):
     if result.converged and conditions.free_range:
         result = _check_range_minimum(run, conditions, result)
     return result, problem, conditions.split(result.z)[0]
+
+
+def start_failed(run, z0, error):
+    """Return the result of a stage whose first propagation failed (or was interrupted)."""
+    status = run.interrupt.reason or 'start_failed'
+    return continuation.ContinuationResult(
+        z0, 0.0, False, status, f'{status} before the first step ({error})', math.inf,
+        np.full((len(z0), len(z0)), np.nan), 0, 0, 0)
 
 
 def range_curvature(conditions, jacobian):

@@ -196,8 +196,12 @@ class PowerLimitedEnd:
         """Terminal residual R(z) and dR/dz of the end conditions."""
         return self.conditions.residual(self.end_state(z))
 
-    def terminal(self, z):
+    def terminal_residual(self, z):
         """Terminal residual R(z) alone, from the extremal without variational equations."""
+        return self.conditions.values(self.terminal_state(z))[0]
+
+    def terminal_state(self, z):
+        """Propagate z to K_f without variational equations: an `end_conditions.EndState`."""
         g = self.geometry
         compiled = integrators.power_limited_extremal(self.spec.solver['integrator_tolerance'],
                                                       g.perturbations, self.conditions.timed)
@@ -213,12 +217,12 @@ class PowerLimitedEnd:
         final = ta.state.copy()
         values = self.end_function(np.append(final[:12], k_final),
                                    pars=integrators.function_pars(self.end_function, pars))
-        end = end_conditions.EndState(compiled.layout, final, None, None, k_final, values)
-        return self.conditions.values(end)[0]
+        return end_conditions.EndState(compiled.layout, final, None, None, k_final, values)
 
     def system(self, z_start, final=False):
         """Return the residual homotopy from z_start (final: Newton on R = 0 alone)."""
-        return end_conditions.ResidualHomotopy(self.shoot, self.terminal, z_start, final)
+        return end_conditions.ResidualHomotopy(self.shoot, self.terminal_residual, z_start,
+                                               final)
 
 
 class PowerLimitedTrajectory(contract.Extremal):

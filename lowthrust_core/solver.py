@@ -12,6 +12,7 @@ number of steps hardly changes: intermediate points need no more than the correc
 accuracy.
 """
 
+import dataclasses
 import inspect
 import time
 
@@ -76,16 +77,21 @@ class Run:
                 else self.spec.solver['residual_tolerance'])
 
     def continue_stage(self, label, problem, system, z0, final_tolerance, set_up=0,
-                       start=None):
+                       start=None, record=True, initial_step=None):
         """
-        Run one continuation stage and record it (set_up: propagations made before).
+        Run one continuation stage and count it (set_up: propagations made before).
 
         :param start: optional (df/dz, df/dtau) valid near z0 (`continuation.continue_to_one`),
             for a polish the Jacobian of the stage that ended at z0
             (`continuation.polish_start`).
+        :param record: list it in `stages` (False: the caller records a group of them with
+            `record_stage`).
+        :param initial_step: first step in tau, when not the spec's solver.initial_step.
         """
         remaining = self.spec.solver['time_budget_s'] - (time.perf_counter() - self.started)
         settings = continuation_settings(self.spec, max(remaining, 1e-3), final_tolerance)
+        if initial_step is not None:
+            settings = dataclasses.replace(settings, initial_step=initial_step)
         counted = _Counted(system)
         done = (self.stats['propagations'] + self.stats['residual_propagations'] + set_up)
 
@@ -99,11 +105,16 @@ class Run:
         self.stats['propagations'] += result.evaluations + set_up
         self.stats['residual_propagations'] += result.residual_evaluations
         self.stats['integrator_steps_last'] = int(problem.last_steps)
-        self.stages.append({'stage': label, 'status': result.status, 'tau': float(result.tau),
-                            'steps': result.steps,
-                            'propagations': result.evaluations + set_up,
-                            'max_residual': float(result.max_residual)})
+        if record:
+            self.record_stage(label, result.status, result.tau, result.steps,
+                              result.evaluations + set_up, result.max_residual)
         return result
+
+    def record_stage(self, label, status, tau, steps, propagations, max_residual):
+        """List a stage in `stages` (summary JSON: stage, status, tau, steps, ...)."""
+        self.stages.append({'stage': label, 'status': status, 'tau': float(tau),
+                            'steps': int(steps), 'propagations': int(propagations),
+                            'max_residual': float(max_residual)})
 
     def finish(self):
         """Return the stats, with compile and wall times."""

@@ -227,7 +227,7 @@ def test_residual_alone_equals_the_variational_residual(path, keys):
     kind = problems.get(spec.problem)(spec)
     if not kind.requires_thruster:  # the power-limited problem
         problem, costates = PowerLimitedEnd(spec), LAMBDA0
-        cheap = problem.terminal
+        cheap = problem.terminal_residual
     else:
         problem = ConstantThrustEnd(spec, costate_scale(spec), kind.throttle_form(),
                                     kind.regularised, final_path(kind.stages()[0][1]))

@@ -1,0 +1,106 @@
+"""
+The search over revolution counts of a free range with a free final longitude.
+
+The walk's system against central differences; on a minimum-time transfer with a ripple of
+one revolution (case A's orbits at 2 N, about 10 revolutions) the search returns the lowest
+of the troughs it met, each a minimum of the cost (checked against fixed-range solves either
+side of it, an independent computation); and on the paper's Fig. 1 data it reaches the best
+member of the family from the guess 70 (docs/validation.md, "End conditions").
+"""
+
+import lowthrust_core as lc
+from lowthrust_core import end_conditions, problems, revolution_search, spec as spec_module
+from lowthrust_core.constant_thrust import ConstantThrustEnd, final_path
+from lowthrust_core.power_limited import costate_scale
+import numpy as np
+from numpy.testing import assert_allclose
+import pytest
+
+SEED_MT = 'config/transfers/seed_mintime_60rev.yaml'
+FREE = ['angular_range=free', 'final_longitude=free']
+RIPPLE = ['spacecraft.thrust_n=2.0', 'revolutions=10'] + FREE
+"""About 10 revolutions at 2 N: the guess lies between a crest and a trough."""
+
+
+def shooting(revolutions=1.5):
+    spec = spec_module.parse({**lc.load(SEED_MT).as_dict(), 'revolutions': revolutions,
+                              'angular_range': 'free', 'final_longitude': 'free'})
+    kind = problems.get(spec.problem)(spec)
+    return ConstantThrustEnd(spec, costate_scale(spec), kind.throttle_form(), kind.regularised,
+                             final_path(kind.stages()[0][1]))
+
+
+@pytest.mark.parametrize('homotopy', [False, True])
+def test_range_walk_derivatives_match_central_differences(homotopy):
+    """df/dc and df/dtau of the walk (K_f moved by tau, the H row dropped)."""
+    problem = shooting()
+    costates = np.array([0.14, 0.13, 0.002, -0.17, -0.003, -0.03, -0.13])
+    z = problem.conditions.join(costates, problem.geometry.kf + 0.02, 0.0)
+    walk = revolution_search.RangeWalk(problem, z, problem.geometry.kf + 3.0, homotopy)
+    assert len(walk.start) == len(z) - 1
+    if homotopy:  # the start solves f(c, 0) = 0 by construction
+        assert np.max(np.abs(walk.residual(walk.start, 0.0))) == 0.0
+    c, tau = walk.start + 0.001, 0.4
+    value, jacobian, rate = walk(c, tau)
+    assert_allclose(value, walk.residual(c, tau), rtol=0, atol=0)
+    step = 1e-6
+    columns = []
+    for j in range(len(c)):
+        plus, minus = c.copy(), c.copy()
+        plus[j] += step
+        minus[j] -= step
+        columns.append((walk.residual(plus, tau) - walk.residual(minus, tau)) / (2 * step))
+    expected = np.array(columns).T
+    assert np.max(np.abs(expected)) > 1e-2
+    assert_allclose(jacobian, expected, rtol=2e-5, atol=2e-7 * np.max(np.abs(expected)))
+    expected_rate = (walk.residual(c, tau + 1e-5) - walk.residual(c, tau - 1e-5)) / 2e-5
+    assert np.max(np.abs(expected_rate)) > 1e-4
+    assert_allclose(rate, expected_rate, rtol=2e-5, atol=2e-7 * np.max(np.abs(expected_rate)))
+
+
+def mass_at_fixed_range(revolutions):
+    """Return the final mass [kg] of the fixed-range, free-longitude transfer (a cold solve)."""
+    spec = lc.load(SEED_MT, ['spacecraft.thrust_n=2.0', f'revolutions={revolutions!r}',
+                             'final_longitude=free'])
+    solution = lc.solve(spec, certify=False)
+    assert solution.converged, solution.message
+    return solution.summary()['final_mass_kg']
+
+
+@pytest.mark.slow
+def test_the_search_returns_the_lowest_trough_it_met():
+    solution = lc.solve(lc.load(SEED_MT, RIPPLE), certify=False)
+    assert solution.converged, solution.message
+    summary = solution.summary()
+    found = solution.stats[revolution_search.STAGE]
+    minima = found['minima']
+    assert len(minima) >= 2  # the ripple: more than one trough within the walk
+    best = max(minima, key=lambda row: row['final_mass_kg'])
+    assert summary['revolutions'] == pytest.approx(best['revolutions'], abs=1e-6)
+    assert summary['final_mass_kg'] == pytest.approx(best['final_mass_kg'], abs=1e-5)
+    low, high = found['walked_revolutions']
+    assert low < summary['revolutions'] < high
+    assert abs(summary['revolutions'] - 10.0) > 0.1  # not the stationary point beside the guess
+    # A minimum along the range: the fixed-range solves either side are lighter, by a
+    # second-order amount (the first-order term is H~ = 0).
+    either_side = [mass_at_fixed_range(summary['revolutions'] + d)
+                   for d in (-0.02, 0.02)]
+    assert max(either_side) < summary['final_mass_kg']
+    assert summary['final_mass_kg'] - min(either_side) < 0.05
+    # The other troughs, solved as fixed ranges, are lighter.
+    for row in minima:
+        if row is not best:
+            assert mass_at_fixed_range(row['revolutions']) < best['final_mass_kg']
+    assert solution.stats['range_curvature'] < 0.0
+    stages = [stage['stage'] for stage in solution.stats['stages']]
+    assert revolution_search.STAGE in stages and end_conditions.STAGE not in stages
+
+
+@pytest.mark.slow
+def test_fig1_minimum_time_over_any_revolutions_from_70():
+    """The best member of the fixed-range sweep 66-76 rev is 885.360 kg at 71.8 rev."""
+    solution = lc.solve(lc.load(SEED_MT, ['revolutions=70'] + FREE), certify=False)
+    assert solution.converged, solution.message
+    summary = solution.summary()
+    assert summary['final_mass_kg'] >= 885.360 - 1e-3
+    assert 71.0 < summary['revolutions'] < 72.5
