@@ -8,7 +8,8 @@ residual, certificate errors and wall time. Groups (docs/validation.md, "End con
 - free: case A 20 rev (power-limited), C, F and the 80-rev fuel-optimal case, each in the
   paper's formulation, with a free final longitude and with a free range (fixed arrival);
 - mintime: minimum time with free range and free longitude from 60, 70, 80 revolutions
-  (mintime71: from 71.8, the best member of the fixed-range family);
+  (mintime71: from 71.8, the best member of the fixed-range family), with the revolutions
+  the search walked and the minima it met;
 - fixedtime: the 80-rev fuel-optimal case at its free-time optimum and 1 % either side, and
   at 99.395 days with free range and longitude; case A at its free-time optimum;
 - j2: the 80-rev fuel-optimal case with J2 at its free-time optimum and 1 % either side.
@@ -58,6 +59,7 @@ def solve(name, overrides):
         'certificate_element_error': cert.get('max_element_error'),
         'certificate_longitude_error_rad': cert.get('longitude_error_rad'),
         'propagations': summary['propagations'], 'wall_time_s': wall,
+        'revolution_search': solution.stats.get('revolution_search'),
     }
 
 
@@ -74,10 +76,11 @@ def groups(selected):
                            ('seed_ot_10rev.yaml', []), FO80]:
             for extra in ([], ['final_longitude=free'], ['angular_range=free']):
                 yield 'free', name, list(base) + extra
-    if 'mintime' in selected or 'mintime71' in selected:
-        for revolutions in ((71.8,) if 'mintime71' in selected else (70, 60, 80)):
-            yield 'mintime', 'seed_mintime_60rev.yaml', [
-                f'revolutions={revolutions}', 'angular_range=free', 'final_longitude=free']
+    guesses = ((70, 60, 80) if 'mintime' in selected else ()) + (
+        (71.8,) if 'mintime71' in selected else ())
+    for revolutions in guesses:
+        yield 'mintime', 'seed_mintime_60rev.yaml', [
+            f'revolutions={revolutions}', 'angular_range=free', 'final_longitude=free']
     if 'fixedtime' in selected:
         yield 'fixedtime', 'seed_om_20rev.yaml', ['time_of_flight_days=26.5786387']
         yield 'fixedtime', FO80[0], FO80[1] + [

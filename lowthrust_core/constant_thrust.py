@@ -188,6 +188,9 @@ class ConstantThrustEnd(ConstantThrustProblem):
         self.end_function = integrators.constant_thrust_end(throttle_form,
                                                             self.geometry.perturbations, timed)
         self.geometry.max_steps *= 2  # room for a longer range than the guess
+        # The sharpened switches of the fuel-optimal throttle cross K_f as it moves: the
+        # residual is then too steep in K_f for the search over revolutions to walk.
+        self.smooth_in_range = throttle_form == 'full'
 
     def end_state(self, z):
         """Propagate the unknowns z to K_f: an `end_conditions.EndState`."""

@@ -226,14 +226,20 @@ def free_end_stage(run, factory, start):
     Continue from the paper's solution to the spec's end conditions, then polish.
 
     :param run: the `solver.Run`.
-    :param factory: callable spec -> shooting function with `conditions` and `system`.
+    :param factory: callable spec -> shooting function with `conditions`, `system` and
+        `smooth_in_range` (whether `revolution_search` can walk its range).
     :param start: the free costates of the paper's solution (K_f = K0 + 2 pi N, l_t = 0).
     :return: (ContinuationResult, the last shooting function, free costates).
+
+    With a free range and a free final longitude the stage is the search over revolution
+    counts when the shooting function is smooth in K_f (power-limited, minimum time); else
+    (fuel-optimal at a fixed time) the local stage, which ends on the stationary point
+    nearest the guess.
     """
     problem = run.problem(factory)
     conditions = problem.conditions
     z0 = conditions.join(start, conditions.geometry.kf, 0.0)
-    if conditions.free_range and conditions.free_longitude:
+    if conditions.free_range and conditions.free_longitude and problem.smooth_in_range:
         result = revolution_search.search(run, problem, z0)
     else:
         try:

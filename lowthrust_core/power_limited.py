@@ -164,6 +164,7 @@ class PowerLimitedEnd:
         self.end_function = integrators.power_limited_end(self.geometry.perturbations, timed)
         self.interrupt = integrators.NO_INTERRUPT
         self.last_steps = 0
+        self.smooth_in_range = True  # the search over revolutions may walk it
 
     def full_costates(self, costates):
         """Six costates from the free ones."""

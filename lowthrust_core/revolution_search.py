@@ -165,10 +165,23 @@ class _Search:
         return result
 
     def point(self, z, **more):
-        """Evaluate H~ and the cost at z (one propagation without variations): a Point."""
-        end = self.problem.terminal_state(z)
+        """
+        Evaluate H~ and the cost at z (one propagation without variations): a Point.
+
+        None when the propagation fails; _Stop when the run was cancelled or ran out of time.
+        """
         self.run.stats['residual_propagations'] += 1
         self.propagations += 1
+        try:
+            end = self.problem.terminal_state(z)
+        except integrators.IntegrationError as error:
+            reason = self.run.interrupt.reason
+            if reason is None:
+                return None
+            raise _Stop(continuation.ContinuationResult(
+                np.asarray(z, dtype=float), 0.0, False, reason,
+                f'{reason} in the search over revolutions ({error})', math.inf,
+                np.full((len(z), len(z)), np.nan), 0, 0, 0)) from None
         k_final = self.conditions.split(z)[1]
         self.walked = [min(self.walked[0], k_final), max(self.walked[1], k_final)]
         return Point(np.asarray(z, dtype=float), k_final,
@@ -183,9 +196,13 @@ class _Search:
         except integrators.IntegrationError as error:
             raise _Stop(end_conditions.start_failed(self.run, z0, error)) from None
         result = self.stage(walk, walk.start)
-        if not result.converged:
-            raise _Stop(result)
-        return self.point(result.z, jacobian=result.jacobian, k_rate=walk.k_rate)
+        origin = (self.point(result.z, jacobian=result.jacobian, k_rate=walk.k_rate)
+                  if result.converged else None)
+        if origin is None:
+            raise _Stop(result if not result.converged else dataclasses.replace(
+                result, converged=False, status='stalled',
+                message='the solution at the guessed range could not be propagated again'))
+        return origin
 
     def move(self, here, k_final):
         """
@@ -232,7 +249,8 @@ class _Search:
                 or end_conditions.range_curvature(self.conditions, result.jacobian) >= 0.0):
             return None
         trough = self.point(result.z, result=result)
-        self.troughs.append(trough)
+        if trough is not None:
+            self.troughs.append(trough)
         return trough
 
     def walk(self, origin, direction):

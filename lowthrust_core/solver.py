@@ -100,6 +100,12 @@ class Run:
         result = continuation.continue_to_one(
             counted, z0, settings, None if self.progress is None else stage_progress,
             self.cancel, start)
+        reason = self.interrupt.reason
+        if not result.converged and reason is not None and result.status != reason:
+            # A propagation interrupted by the budget (or the cancellation) fails like a
+            # diverging one, a moment before the continuation's own clock runs out.
+            result = dataclasses.replace(result, status=reason,
+                                         message=f'{reason} at tau = {result.tau:.6g}')
         self.stats['continuation_steps'] += result.steps
         self.stats['rejected_steps'] += result.rejected_steps
         self.stats['propagations'] += result.evaluations + set_up

@@ -225,7 +225,8 @@ def _section(data, name, allowed):
         raise SpecError(name, f'must be a mapping, got {type(data).__name__}')
     for key in data:
         if key not in allowed:
-            raise SpecError(f'{name}.{key}' if name else str(key),
+            label = str(key) if str(key).strip() else repr(str(key))  # an empty key reads ''
+            raise SpecError(f'{name}.{label}' if name else label,
                             'unknown key (allowed: ' + ', '.join(allowed) + ')')
     return data
 

@@ -98,6 +98,8 @@ def check_outcome(status, out, err, elapsed, path, document=None):
             keys = [''.join(c if c.isprintable() else repr(c)[1:-1] for c in str(key))
                     for key in document]
             named = named or field in {' '.join(key.split()) for key in keys}
+            # an empty or blank key is quoted
+            named = named or field in {repr(str(key)) for key in document if not str(key).strip()}
         assert named, lines[0]
         return
     if status == cli.EXIT_FAILED:  # the integrator's own report, any other exception a defect

@@ -2,21 +2,25 @@
 The search over revolution counts of a free range with a free final longitude.
 
 The walk's system against central differences; on a minimum-time transfer with a ripple of
-one revolution (case A's orbits at 2 N, about 10 revolutions) the search returns the lowest
-of the troughs it met, each a minimum of the cost (checked against fixed-range solves either
-side of it, an independent computation); and on the paper's Fig. 1 data it reaches the best
-member of the family from the guess 70 (docs/validation.md, "End conditions").
+one revolution (case A's orbits at 2 N, about 10 revolutions) and on case A's power-limited
+transfer at a fixed time, the search returns the lowest of the troughs it met, a minimum of
+the cost (checked against fixed-range solves either side of it, an independent
+computation); on the paper's Fig. 1 data it reaches the best member of the family from the
+guess 70 (docs/validation.md, "End conditions").
 """
 
 import lowthrust_core as lc
-from lowthrust_core import end_conditions, problems, revolution_search, spec as spec_module
+from lowthrust_core import (certificate, end_conditions, problems, revolution_search,
+                            spec as spec_module)
 from lowthrust_core.constant_thrust import ConstantThrustEnd, final_path
 from lowthrust_core.power_limited import costate_scale
 import numpy as np
 from numpy.testing import assert_allclose
 import pytest
 
+SEED_A = 'config/transfers/seed_om_20rev.yaml'
 SEED_MT = 'config/transfers/seed_mintime_60rev.yaml'
+TIMED = ['time_of_flight_days=26.5786387']
 FREE = ['angular_range=free', 'final_longitude=free']
 RIPPLE = ['spacecraft.thrust_n=2.0', 'revolutions=10'] + FREE
 """About 10 revolutions at 2 N: the guess lies between a crest and a trough."""
@@ -104,3 +108,56 @@ def test_fig1_minimum_time_over_any_revolutions_from_70():
     summary = solution.summary()
     assert summary['final_mass_kg'] >= 885.360 - 1e-3
     assert 71.0 < summary['revolutions'] < 72.5
+
+
+def energy_at_fixed_range(revolutions):
+    """Return J1 [m^2/s^3] of case A at 26.5786387 days over a fixed range, longitude free."""
+    spec = lc.load(SEED_A, [*TIMED, f'revolutions={revolutions!r}', 'final_longitude=free'])
+    solution = lc.solve(spec)
+    assert solution.converged, solution.message
+    return solution.summary()['energy_cost_m2_s3']
+
+
+def test_power_limited_at_a_fixed_time_over_any_revolutions():
+    """Case A's 20-rev free-time optimum, 26.5786387 d: the best range at that time is longer."""
+    solution = lc.solve(lc.load(SEED_A, TIMED + FREE))
+    assert solution.converged, solution.message
+    summary = solution.summary()
+    assert summary['time_of_flight_days'] == pytest.approx(26.5786387, rel=1e-10)
+    best = summary['energy_cost_m2_s3']
+    # Independent solves of the fixed-range problem at that time: the guess costs more, and
+    # so do the ranges either side of the search's answer (a minimum, to second order).
+    assert energy_at_fixed_range(20.0) > best
+    either_side = [energy_at_fixed_range(summary['revolutions'] + d) for d in (-0.02, 0.02)]
+    assert min(either_side) > best
+    assert max(either_side) - best < 1e-3 * best
+    assert energy_at_fixed_range(summary['revolutions']) == pytest.approx(best, rel=1e-9)
+    cert = certificate.certify_solution(solution)
+    assert cert.max_element_error <= 1e-6
+    assert abs(cert.longitude_error_rad) <= 1e-6
+
+
+@pytest.mark.parametrize('stop', ['cancel', 'time_budget'])
+def test_a_search_stopped_midway_is_a_status_with_a_whole_solution(stop):
+    """Cancelled (or out of time) during the walk: a status, the summary still builds."""
+    seen = []
+
+    def progress(tau, residual, step, stage):
+        seen.append(stage)
+
+    def cancel():
+        return stop == 'cancel' and seen.count(revolution_search.STAGE) >= 5
+    overrides = TIMED + FREE
+    if stop == 'time_budget':
+        baseline = lc.solve(lc.load(SEED_A, overrides))
+        # A budget that ends inside the search, which takes most of the solve's time.
+        budget = baseline.stats['wall_time_s'] * 0.5
+        overrides = overrides + [f'solver.time_budget_s={budget!r}']
+    solution = lc.solve(lc.load(SEED_A, overrides), progress=progress, cancel=cancel)
+    assert not solution.converged
+    assert solution.status == ('cancelled' if stop == 'cancel' else 'time_budget')
+    assert revolution_search.STAGE in seen
+    summary = solution.summary()
+    assert summary['status'] == solution.status
+    assert len(summary['costates']) == 6
+    assert solution.stats['stages'][-1]['stage'] == revolution_search.STAGE

@@ -201,3 +201,16 @@ def test_unreadable_file_is_a_spec_error_of_the_whole_file(tmp_path, content, re
         spec_module.load(path)
     assert raised.value.field == ''
     assert raised.value.reason.startswith(reason)
+
+
+@pytest.mark.parametrize('section, field', [(None, "''"), ('initial_orbit', "initial_orbit.''"),
+                                            ('solver', "solver.' '")])
+def test_an_empty_key_is_named_visibly(section, field):
+    """An empty or blank YAML key is refused with the key quoted (not a bare `: ...`)."""
+    data = copy.deepcopy(SEED)
+    key = field.rsplit('.', 1)[-1].strip("'")
+    (data if section is None else data.setdefault(section, {}))[key] = 1.0
+    with pytest.raises(SpecError) as raised:
+        spec_module.parse(data)
+    assert raised.value.field == field
+    assert str(raised.value).startswith(field + ': unknown key')
