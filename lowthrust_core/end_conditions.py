@@ -270,9 +270,10 @@ def range_curvature(conditions, jacobian):
     Return the derivative of the K_f row along the solutions of the other rows, dH~/dK_f.
 
     With the other conditions held (their rows solved for the other unknowns), the cost c
-    of the transfer as a function of K_f has c'(K_f) = -H~(K_f), H~ the K_f row (H, plus
-    l_LK for a fixed arrival longitude): a minimum of the cost needs this derivative < 0
-    (checked by a scan of fixed ranges in test/test_end_conditions.py).
+    of the transfer as a function of K_f has c'(K_f) = -H~(K_f) times a positive constant,
+    H~ the K_f row (H, plus l_LK for a fixed arrival longitude): a minimum of the cost needs
+    this derivative < 0 (checked by a scan of fixed ranges in test/test_end_conditions.py;
+    the constant in test/test_revolution_search.py).
     """
     i = conditions.rows.index(HAMILTONIAN_ROW)
     j = conditions.unknowns.index(K_FINAL)

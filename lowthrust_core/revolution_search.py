@@ -2,7 +2,8 @@
 The search over revolution counts: a free angular range with a free final longitude.
 
 With both free, the cost c(K_f) of the best transfer over the range K0..K_f has
-c'(K_f) = -H~(K_f), H~ the K_f row of the end conditions (`end_conditions.range_curvature`),
+c'(K_f) = -H~(K_f) (times the costate scale sigma for the power-limited problem), H~ the K_f
+row of the end conditions (`end_conditions.range_curvature`),
 and c ripples with a period of about one revolution (Petukhov 2019, Fig. 1, measured in
 docs/validation.md, "The minimum-time family of case A"): the necessary conditions hold at
 every crest and trough, and a local continuation lands on whichever is nearest its start.

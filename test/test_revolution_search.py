@@ -13,7 +13,7 @@ import lowthrust_core as lc
 from lowthrust_core import (certificate, end_conditions, problems, revolution_search,
                             spec as spec_module)
 from lowthrust_core.constant_thrust import ConstantThrustEnd, final_path
-from lowthrust_core.power_limited import costate_scale
+from lowthrust_core.power_limited import costate_scale, PowerLimitedEnd
 import numpy as np
 from numpy.testing import assert_allclose
 import pytest
@@ -161,3 +161,42 @@ def test_a_search_stopped_midway_is_a_status_with_a_whole_solution(stop):
     assert summary['status'] == solution.status
     assert len(summary['costates']) == 6
     assert solution.stats['stages'][-1]['stage'] == revolution_search.STAGE
+
+
+def cost_and_k_row(path, overrides, revolutions):
+    """Solve a fixed range (longitude free); return K_f, the cost and H~ of the free range."""
+    free_spec = lc.load(path, overrides + FREE)
+    kind = problems.get(free_spec.problem)(free_spec)
+    problem = (PowerLimitedEnd(free_spec) if not kind.requires_thruster
+               else kind.end_shooting(free_spec))
+    conditions = problem.conditions
+    solution = lc.solve(lc.load(path, overrides + [f'revolutions={revolutions!r}',
+                                                   'final_longitude=free']), certify=False)
+    assert solution.converged, solution.message
+    restart = solution.restart_costates()
+    k_final = solution.trajectory.geometry.kf
+    l_t = restart[-1] if conditions.timed else 0.0
+    free = problem.geometry.free + ([6] if kind.requires_thruster else [])
+    end = problem.terminal_state(conditions.join(restart[free], k_final, l_t))
+    h = conditions.values(end)[0][conditions.rows.index(end_conditions.HAMILTONIAN_ROW)]
+    return k_final, conditions.cost(end), h, costate_scale(free_spec)
+
+
+@pytest.mark.parametrize('path, overrides, revolutions, scaled', [
+    (SEED_A, TIMED, 21.0, True),
+    (SEED_MT, ['spacecraft.thrust_n=2.0'], 10.0, False),
+])
+def test_the_cost_changes_along_the_range_as_minus_the_k_row(path, overrides, revolutions,
+                                                             scaled):
+    """
+    c'(K_f) = -H~ (c = -m at constant thrust) and -sigma H~ (c = J1, power-limited).
+
+    A central difference of the cost over two fixed-range solves 0.002 rev apart against
+    the K_f row at both: the sign is what the walk's brackets rely on.
+    """
+    k1, c1, h1, sigma = cost_and_k_row(path, overrides, revolutions)
+    k2, c2, h2, _ = cost_and_k_row(path, overrides, revolutions + 0.002)
+    slope = (c2 - c1) / (k2 - k1)
+    expected = -(h1 + h2) / 2.0 * (sigma if scaled else 1.0)
+    assert abs(expected) > 1e-8
+    assert slope == pytest.approx(expected, rel=1e-3)
