@@ -52,9 +52,13 @@ CASES = {
     'D': ('seed_ot_200rev.yaml', []),
     'OT80': ('seed_mintime_80rev.yaml', ['problem=fuel_optimal']),
     'A1000': ('seed_om_400rev.yaml', ['revolutions=1000']),
+    'MTFREE70': ('seed_mintime_60rev.yaml', ['revolutions=70', 'angular_range=free',
+                                             'final_longitude=free']),
 }
 """Label -> (case file in config/transfers, overrides). The seed cases of bench/run.py, the
-80-revolution fuel-optimal case of bench/bench_constant_thrust.py and case A at 1000 rev."""
+80-revolution fuel-optimal case of bench/bench_constant_thrust.py, case A at 1000 rev, and
+minimum time over any number of revolutions from 70 (the search, docs/method.md, section
+9)."""
 DEFAULT_CASES = ('A20', 'A400', 'C', 'F', 'MT60', 'MT80')
 """The cheap seed cases (about 1 to 15 s each on a quiet machine); D (~120 s), OT80 and A1000
 run only when asked for."""

@@ -188,9 +188,7 @@ class ConstantThrustEnd(ConstantThrustProblem):
         self.end_function = integrators.constant_thrust_end(throttle_form,
                                                             self.geometry.perturbations, timed)
         self.geometry.max_steps *= 2  # room for a longer range than the guess
-        # The sharpened switches of the fuel-optimal throttle cross K_f as it moves: the
-        # residual is then too steep in K_f for the search over revolutions to walk.
-        self.smooth_in_range = throttle_form == 'full'
+        self.smooth_in_range = smooth_in_range(throttle_form)
 
     def end_state(self, z):
         """Propagate the unknowns z to K_f: an `end_conditions.EndState`."""
@@ -492,6 +490,10 @@ class ConstantThrust(contract.Problem):
             warm = warm[:len(COSTATES)]
         if warm is not None and len(warm) == len(COSTATES):
             return self._continue(run, warm, None)
+        if warm is None and self._guided():
+            solution = self._guided_solve(run)
+            if solution is not None:
+                return solution
         result, costates = PowerLimited(self.spec).solve_stage(run, warm, final=False)
         trajectory = PowerLimited(self.spec).trajectory(costates)
         if not result.converged:
@@ -505,6 +507,39 @@ class ConstantThrust(contract.Problem):
         # Petukhov's eq. 30 starts from the costates of H = sigma k A.A / 2: twice ours.
         scale = 2.0 if self.spec.solver['homotopy'] == 'petukhov_eq30' else 1.0
         return self._continue(run, np.append(scale * costates, 0.0), self.stages())
+
+    def _guided(self):
+        """Tell whether the revolutions come from the power-limited search (`_guided_solve`)."""
+        return (self.spec.angular_range == 'free' == self.spec.final_longitude
+                and not smooth_in_range(self.throttle_form()))
+
+    def _guided_solve(self, run):
+        """
+        Solve a free range and longitude at a fixed time guided by the power-limited search.
+
+        The family of this problem is not walked (`smooth_in_range`); the power-limited
+        problem with the same end conditions is searched over revolutions
+        (`revolution_search`), this problem solved over the range it returns at the fixed
+        time, and its range then freed from there (`_warm_end`). None when a step does not
+        converge: the caller then solves from the guess.
+        """
+        guide = PowerLimited(self.spec).solve(run, None)
+        if not guide.converged:
+            return None
+        geometry = guide.trajectory.geometry
+        flown = end_conditions.revolutions(geometry, geometry.kf)
+        fixed = self.spec.with_fixed_range(flown)
+        step = type(self)(fixed).solve(run.step(fixed), None)
+        if not step.converged:
+            return None
+        restart = step.restart_costates()  # seven costates, l_t
+        warm = np.concatenate([restart[:len(COSTATES)], [geometry.kf],
+                               restart[len(COSTATES):]])
+        solution = self._warm_end(run, warm)
+        if solution is None or not (solution.converged
+                                    or solution.status in ('cancelled', 'time_budget')):
+            return None
+        return solution
 
     def end_shooting(self, spec):
         """Return the ConstantThrustEnd (shooting function of the end conditions) for `spec`."""
@@ -568,6 +603,8 @@ class ConstantThrust(contract.Problem):
         result = run.continue_stage('warm_start', problem, system, z, None, set_up=1)
         if not result.converged and result.status not in ('cancelled', 'time_budget'):
             return None
+        if result.converged and conditions.free_range:
+            result = end_conditions.check_range_minimum(run, conditions, result)
         problem = problem.solved(result.z)
         costates = problem.full_costates(conditions.split(result.z)[0])
         return self._finish(run, result, problem, costates, 'warm_start')
@@ -628,6 +665,16 @@ class MinimumTime(ConstantThrust):
         """One stage: the blend w = tau from the power-limited Hamiltonian."""
         return [('power_limited_to_min_time', (0.0, 1.0, 1.0, 0.0, self.spec.solver['eps_s'],
                                                0.0))]
+
+
+def smooth_in_range(throttle_form):
+    """
+    Tell whether the terminal residual is smooth enough in K_f to walk (revolution_search).
+
+    Not with switches: the sharpened switches of the fuel-optimal throttle cross K_f as it
+    moves, and the residual is then too steep in K_f (docs/method.md, section 9).
+    """
+    return throttle_form == 'full'
 
 
 def final_path(path):

@@ -253,7 +253,7 @@ def free_end_stage(run, factory, start):
         result = run.continue_stage('polish', problem, problem.system(result.z, final=True),
                                     result.z, None, start=continuation.polish_start(result))
     if result.converged and conditions.free_range:
-        result = _check_range_minimum(run, conditions, result)
+        result = check_range_minimum(run, conditions, result)
     return result, problem, conditions.split(result.z)[0]
 
 
@@ -283,7 +283,7 @@ def range_curvature(conditions, jacobian):
     return float(jacobian[i, j] - jacobian[i, columns] @ along)
 
 
-def _check_range_minimum(run, conditions, result):
+def check_range_minimum(run, conditions, result):
     """Refuse a free range whose K_f maximises the cost along the range (a wrong extremal)."""
     curvature = range_curvature(conditions, result.jacobian)
     run.stats['range_curvature'] = curvature

@@ -61,6 +61,19 @@ class Run:
                       'residual_propagations': 0}
         self.stages = []
 
+    def step(self, spec):
+        """
+        Return a run of another spec as a step of this solve (no certificate).
+
+        It shares this run's clock, budget, hooks, counters and list of stages.
+        """
+        other = Run(spec, None, self.cancel, certify=False)
+        other.progress = self.progress
+        other.started, other.interrupt = self.started, self.interrupt
+        other.compiled = self.compiled
+        other.stats, other.stages = self.stats, self.stages
+        return other
+
     def problem(self, factory, coarse=True):
         """
         Build a shooting function of the coarse (continuation) or the requested (polish) spec.

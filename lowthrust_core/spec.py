@@ -175,6 +175,10 @@ class TransferSpec:
         """Tell whether both orbits are equatorial (the out-of-plane problem is trivial)."""
         return self.initial_orbit.inclination_deg == 0.0 == self.target_orbit.inclination_deg
 
+    def with_fixed_range(self, revolutions):
+        """Return a copy over the fixed angular range `revolutions` [revolutions]."""
+        return replace(self, revolutions=float(revolutions), angular_range='fixed')
+
     def with_solver(self, **settings):
         """Return a copy with some solver settings replaced (validated)."""
         solver = dict(self.solver)

@@ -19,6 +19,7 @@ from numpy.testing import assert_allclose
 import pytest
 
 SEED_A = 'config/transfers/seed_om_20rev.yaml'
+SEED_C = 'config/transfers/seed_ot_20rev.yaml'
 SEED_MT = 'config/transfers/seed_mintime_60rev.yaml'
 TIMED = ['time_of_flight_days=26.5786387']
 FREE = ['angular_range=free', 'final_longitude=free']
@@ -200,3 +201,29 @@ def test_the_cost_changes_along_the_range_as_minus_the_k_row(path, overrides, re
     expected = -(h1 + h2) / 2.0 * (sigma if scaled else 1.0)
     assert abs(expected) > 1e-8
     assert slope == pytest.approx(expected, rel=1e-3)
+
+
+def mass_at_fixed_time_and_range(overrides, revolutions):
+    """Return the final mass [kg] over a fixed range at the fixed time, longitude free."""
+    solution = lc.solve(lc.load(SEED_C, overrides + [f'revolutions={revolutions!r}',
+                                                     'final_longitude=free']), certify=False)
+    assert solution.converged, solution.message
+    return solution.summary()['final_mass_kg']
+
+
+@pytest.mark.slow
+def test_fuel_optimal_at_a_fixed_time_takes_its_revolutions_from_the_power_limited_search():
+    """Case C's data at 22.4 days: guided by the power-limited search, then freed locally."""
+    overrides = ['time_of_flight_days=22.4']
+    solution = lc.solve(lc.load(SEED_C, overrides + FREE))
+    assert solution.converged, solution.message
+    summary = solution.summary()
+    stages = [stage['stage'] for stage in summary['stages']]
+    assert revolution_search.STAGE in stages and stages[-1] == 'warm_start'
+    assert summary['time_of_flight_days'] == pytest.approx(22.4, rel=1e-10)
+    assert summary['range_curvature'] < 0.0
+    best = summary['final_mass_kg']
+    # Independent fixed-range solves at that time: either side and the guess are lighter.
+    for revolutions in (summary['revolutions'] - 0.02, summary['revolutions'] + 0.02, 20.0):
+        assert mass_at_fixed_time_and_range(overrides, revolutions) < best
+    assert summary['certificate']['max_element_error'] <= 1e-5
