@@ -119,6 +119,7 @@ def energy_at_fixed_range(revolutions):
     return solution.summary()['energy_cost_m2_s3']
 
 
+@pytest.mark.slow
 def test_power_limited_at_a_fixed_time_over_any_revolutions():
     """Case A's 20-rev free-time optimum, 26.5786387 d: the best range at that time is longer."""
     solution = lc.solve(lc.load(SEED_A, TIMED + FREE))
@@ -138,7 +139,8 @@ def test_power_limited_at_a_fixed_time_over_any_revolutions():
     assert abs(cert.longitude_error_rad) <= 1e-6
 
 
-@pytest.mark.parametrize('stop', ['cancel', 'time_budget'])
+@pytest.mark.parametrize('stop', [
+    'cancel', pytest.param('time_budget', marks=pytest.mark.slow)])
 def test_a_search_stopped_midway_is_a_status_with_a_whole_solution(stop):
     """Cancelled (or out of time) during the walk: a status, the summary still builds."""
     seen = []
