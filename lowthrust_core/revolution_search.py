@@ -16,8 +16,8 @@ So the search (docs/method.md, section 9):
    with increasing K_f there is a trough, solved on the free-range conditions from the end
    of the step nearer it;
 3. goes on each way while the cost keeps improving, and stops WINDOW_REVOLUTIONS past the
-   lowest point seen that way (or where the family ends: a step that fails, the limits of
-   `revolutions`);
+   lowest point seen that way (or where the family ends: a step that fails, a range below
+   one step or above spec.MAX_REVOLUTIONS);
 4. returns the lowest trough.
 The answer is the best minimum within WINDOW_REVOLUTIONS of a descent from the guess: the
 global one when the ripple rides on a trend with one minimum, as in Fig. 1.
