@@ -53,8 +53,8 @@ CASES = {
 }
 """Label -> (case file in config/transfers, overrides): the cases of docs/validation.md. The
 80-revolution fuel-optimal case sharpens its switches to eps = 1e-9: at the default 1e-8 its
-on/off control misses the target by 2e-6 with or without J2 (docs/method.md, section 7,
-pitfall 5)."""
+on/off control misses the target by 2e-6 with or without J2
+(docs/method.md#a-smoothed-switch-is-not-a-flyable-control)."""
 REPEAT = 5
 """Interleaved repetitions of each propagation of the cost table; the fastest is kept."""
 

@@ -12,17 +12,17 @@ whose canonical equations (symbolic derivatives, delta held fixed, then delta = 
 are exactly the power-limited extremals at w = 0 (the mass and l_m are then constant, so the
 OM solution with l_m0 = 0 solves the start exactly) and the constant-thrust extremals at
 w = 1. This replaces the printed eq. 30 of Petukhov (2019), which freezes the mass
-(docs/method.md, section 7, pitfall 1), by a homotopy that is canonical at every tau.
+(docs/method.md#the-printed-equations), by a homotopy that is canonical at every tau.
 
 Stage 1 (both problems): w = tau and, for fuel-optimal, eps = 1 - tau + eps1 tau (eq. 26).
 Stage 2 (fuel-optimal, when solver.final_smoothing < solver.smoothing): w = 1 and
 eps = eps1 + (eps2 - eps1) tau, with eps_S scaled like eps^2, so that the switches become
-sharp enough to be flown on/off (docs/method.md, section 7, pitfall 5).
+sharp enough to be flown on/off (docs/method.md#a-smoothed-switch-is-not-a-flyable-control).
 
 Fuel-optimal extremals are integrated in the regularised variable s, dK/ds =
 sqrt(S^2 + eps_S), up to the event K(s) = Kf; the Jacobian of the terminal values is corrected
 for the moving end point: dy/dz = Phi_y - F_y (dK/dz) / (dK/ds)
-(docs/method.md, section 7, pitfall 4).
+(docs/method.md#the-end-point-moves).
 Minimum-time extremals have no switches and are integrated in K.
 """
 

@@ -1,14 +1,14 @@
 """
 Predictor-corrector continuation of a square nonlinear system f(z, tau) = 0 from tau = 0 to 1.
 
-The system is any callable `system(z, tau) -> (f, df/dz, df/dtau)` with f(z0, 0) = 0 at the
-start z0 (docs/method.md, section 5). Each step predicts with the tangent dz/dtau = -(df/dz)^-1
-df/dtau (least squares, so a rank-deficient start such as zero costates with the initial node at 0
-is crossed: docs/method.md, section 7, pitfall 2) and corrects at the new tau by quasi-Newton
-iterations (`newton`): residual-only evaluations with Broyden updates of the Jacobian carried from
-step to step, a full evaluation (with the variational equations) only when they stop contracting. A
-step that fails with a carried Jacobian is retried with one evaluated at the last point; a step
-that fails with that is retried at half the size; steps grow after easy corrections.
+The system is any callable `system(z, tau) -> (f, df/dz, df/dtau)` with f(z0, 0) = 0 at the start
+z0 (docs/method.md, section 5). Each step predicts with the tangent dz/dtau = -(df/dz)^-1 df/dtau
+(least squares, so a rank-deficient start such as zero costates with the initial node at 0 is
+crossed: docs/method.md#zero-costates-give-a-singular-jacobian) and corrects at the new tau by
+quasi-Newton iterations (`newton`): residual-only evaluations with Broyden updates of the Jacobian
+carried from step to step, a full evaluation (with the variational equations) only when they stop
+contracting. A step that fails with a carried Jacobian is retried with one evaluated at the last
+point; a step that fails with that is retried at half the size; steps grow after easy corrections.
 
 Non-convergence is a result, not an exception: `ContinuationResult.converged` is False and
 `message` says why (step below the minimum, time budget, cancellation, integration failure).

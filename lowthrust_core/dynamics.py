@@ -90,7 +90,7 @@ def power_limited_hamiltonian(x, lam, K, sigma):
     a = sigma sqrt(p) / q A (`power_limited_acceleration`). sigma > 0 only scales the
     costates (the solution is the same for every sigma): the solver takes sigma = T c so
     that the costates have the scale of the constant-thrust problem
-    (docs/method.md, section 7, pitfall 3).
+    (docs/method.md#the-costate-scale-decides-the-constant-thrust-homotopy).
     """
     (a_r, a_t, a_n), q = primer_vector(x, lam, K)
     return sigma * x[0] ** 2.5 / (2.0 * q ** 4) * (a_r ** 2 + a_t ** 2 + a_n ** 2)
@@ -219,7 +219,7 @@ def petukhov_blend_rates(x, m, lam, l_m, K, weight, throttle, thrust, exhaust_ve
 
     At w = 0 these are the power-limited extremals of H = k A.A/2 (costates twice those of
     `power_limited_hamiltonian` with the same sigma), at w = 1 the constant-thrust ones. The
-    printed eq. 30 lacks the mass and l_m equations (docs/method.md, section 7, pitfall 1):
+    printed eq. 30 lacks the mass and l_m equations (docs/method.md#the-printed-equations):
     they are the constant-thrust ones weighted by w |A| / D. Derivatives are symbolic, delta
     held fixed.
     """

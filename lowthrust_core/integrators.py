@@ -1,11 +1,11 @@
 """
 Compiled heyoka integrators of the extremal systems, built once per process and reused.
 
-Compiling an integrator costs about a second (docs/method.md, section 7, pitfall 7), so each system
-is compiled once per (system, tolerance, perturbations) and every request changes only the initial
-state, the initial longitude and the runtime parameters (`hy.par`). Perturbations (`forces`) enter
-by name: their coefficients are runtime parameters, so a new J2 value does not recompile, and
-without perturbations the Keplerian equations are compiled unchanged.
+Compiling an integrator costs about a second (docs/method.md#compilation-is-expensive), so each
+system is compiled once per (system, tolerance, perturbations) and every request changes only the
+initial state, the initial longitude and the runtime parameters (`hy.par`). Perturbations
+(`forces`) enter by name: their coefficients are runtime parameters, so a new J2 value does not
+recompile, and without perturbations the Keplerian equations are compiled unchanged.
 
 Every compiled system comes with its `Layout`: the names of its state components, of its
 runtime parameters and of the arguments of its variational equations, used by name

@@ -4,9 +4,10 @@ The documentation's cross-references resolve, and code cites only what a reader 
 - Every relative link of README.md and docs/*.md points to an existing file and, when it has
   an anchor, to a heading of that file (GitHub's slugs: lower case, punctuation dropped,
   spaces as hyphens, repeated headings numbered -1, -2, ...).
-- Code, tests, benchmarks and case files cite no issue numbers (readers of the repository
-  cannot open them), every docs/*.md file they name exists, and every "docs/method.md,
-  section 7, pitfall N" they cite is a numbered item of the Pitfalls section of docs/method.md.
+- Code, tests, benchmarks and case files cite no issue numbers and no numbered items
+  (readers of the repository cannot open them), every docs/*.md file they name exists, and
+  every anchor of a docs file they cite (the path, then "#" and the anchor) is a heading of
+  that file: the pitfalls of section 7 of the method's document are cited so.
 """
 
 import pathlib
@@ -26,7 +27,8 @@ HTML_COMMENT = re.compile(r'<!--.*?-->', re.DOTALL)
 LINK = re.compile(r'(?<!!)\[[^\]]*\]\(([^)\s]+)(?:\s+"[^"]*")?\)')
 ISSUE_CITATION = re.compile(r'\bissues?\s+#?\d', re.IGNORECASE)
 DOCS_PATH = re.compile(r'\bdocs/[\w.-]+\.md\b')
-PITFALL_CITATION = re.compile(r'docs/method\.md,\s+section\s+7,\s+pitfall\s+(\d+)')
+DOCS_ANCHOR = re.compile(r'\b(docs/[\w.-]+\.md)#([\w-]+)')
+NUMBERED_CITATION = re.compile(r'\bpitfall\s+\d', re.IGNORECASE)
 
 
 def prose_lines(text):
@@ -83,14 +85,6 @@ def source_files():
                 yield path
 
 
-def pitfall_numbers():
-    """Return the item numbers of the Pitfalls section of docs/method.md."""
-    text = (ROOT / 'docs' / 'method.md').read_text(encoding='utf-8')
-    section = re.search(r'^## \d+\. Pitfalls\n(.*?)(?=^## |\Z)', text, re.MULTILINE | re.DOTALL)
-    assert section, 'docs/method.md has no "Pitfalls" section'
-    return {int(n) for n in re.findall(r'^(\d+)\. ', section.group(1), re.MULTILINE)}
-
-
 def test_slugs_follow_github():
     assert slug('Transfer specification (YAML)') == 'transfer-specification-yaml'
     assert slug('Settings (`solver:` in the specification)') == \
@@ -145,12 +139,19 @@ def test_docs_cited_in_code_exist():
     assert not missing, missing
 
 
-def test_pitfalls_cited_in_code_are_numbered_in_method_md():
-    numbers = pitfall_numbers()
-    assert numbers == set(range(1, len(numbers) + 1)), numbers
-    cited = {(path.relative_to(ROOT).as_posix(), int(n))
+def test_anchors_cited_in_code_are_headings():
+    cited = {(path.relative_to(ROOT).as_posix(), name, anchor)
              for path in source_files()
-             for n in PITFALL_CITATION.findall(path.read_text(encoding='utf-8'))}
-    assert cited, 'no code cites docs/method.md, section 7, pitfall N'
-    unknown = sorted(item for item in cited if item[1] not in numbers)
+             for name, anchor in DOCS_ANCHOR.findall(path.read_text(encoding='utf-8'))}
+    assert any(name == 'docs/method.md' for _, name, _ in cited), 'no pitfall is cited'
+    unknown = sorted(item for item in cited
+                     if not (ROOT / item[1]).exists() or item[2] not in anchors(ROOT / item[1]))
     assert not unknown, unknown
+
+
+def test_no_numbered_pitfalls_in_code():
+    cited = [f'{path.relative_to(ROOT)}:{number}: {line.strip()}'
+             for path in [*source_files(), *DOCUMENTS]
+             for number, line in enumerate(path.read_text(encoding='utf-8').splitlines(), 1)
+             if NUMBERED_CITATION.search(line)]
+    assert not cited, 'cite the pitfall by its anchor instead:\n' + '\n'.join(cited)

@@ -1,6 +1,6 @@
 # Petukhov (2019) case F: fuel-optimal transfer to GEO in 10 revolutions at constant thrust,
 # from an orbit inclined 48.8 deg with perigee 70 deg from the node (true anomaly at
-# departure 80 deg: docs/method.md, section 7, pitfall 8).
+# departure 80 deg: docs/method.md#true-longitude-is-not-the-true-anomaly).
 name: seed-ot-10rev
 problem: fuel_optimal
 revolutions: 10
