@@ -152,8 +152,7 @@ class ConstantThrustProblem:
     def _propagate(self, ta):
         """Propagate a reset integrator to K = Kf (event in s, or end time in K); steps taken."""
         g = self.geometry
-        # A longer range than the geometry's (a free one) gets proportionally more steps.
-        max_steps = int(g.max_steps * max(1.0, (self.pars['k_final'] - g.k0) / (g.kf - g.k0)))
+        max_steps = g.max_steps_to(self.pars['k_final'])  # a free range may be longer
         if self.regularised:
             outcome = ta.propagate_until(S_LIMIT, max_steps=max_steps, callback=self.interrupt)
             if int(outcome[0]) != -1:

@@ -15,6 +15,7 @@ Non-convergence is a result, not an exception: `ContinuationResult.converged` is
 """
 
 from dataclasses import dataclass
+import math
 import time
 
 import numpy as np
@@ -74,6 +75,13 @@ class ContinuationResult:
     rejected_steps: int
     evaluations: int
     residual_evaluations: int = 0
+
+    @classmethod
+    def failed(cls, z, status, message):
+        """Return the result of a continuation that stopped at z before its first step."""
+        z = np.asarray(z, dtype=float)
+        return cls(z, 0.0, False, status, message, math.inf, np.full((len(z), len(z)), np.nan),
+                   0, 0, 0)
 
 
 class _Tracker:

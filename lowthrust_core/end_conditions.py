@@ -260,9 +260,8 @@ def free_end_stage(run, factory, start):
 def start_failed(run, z0, error):
     """Return the result of a stage whose first propagation failed (or was interrupted)."""
     status = run.interrupt.reason or 'start_failed'
-    return continuation.ContinuationResult(
-        z0, 0.0, False, status, f'{status} before the first step ({error})', math.inf,
-        np.full((len(z0), len(z0)), np.nan), 0, 0, 0)
+    return continuation.ContinuationResult.failed(z0, status,
+                                                  f'{status} before the first step ({error})')
 
 
 def range_curvature(conditions, jacobian):

@@ -52,6 +52,10 @@ class Geometry:
         self.force_values = dict(zip(forces.parameter_names(active),
                                      forces.parameter_values(active, spec)))
 
+    def max_steps_to(self, k_final):
+        """Return the step limit of a propagation to k_final [rad] (more past Kf)."""
+        return int(self.max_steps * max(1.0, (k_final - self.k0) / (self.kf - self.k0)))
+
 
 class PowerLimitedProblem:
     """Shooting function of the power-limited problem for one TransferSpec."""
@@ -69,9 +73,7 @@ class PowerLimitedProblem:
 
     def full_costates(self, z):
         """Six costates from the unknowns z (zeros where the problem is reduced)."""
-        lam = np.zeros(6)
-        lam[self.geometry.free] = z
-        return lam
+        return full_costates(self.geometry, z)
 
     def shoot(self, z):
         """Terminal elements y(z) = x(Kf)[free] and the Jacobian dy/dz."""
@@ -109,6 +111,13 @@ class PowerLimitedProblem:
     def fixed_target(self):
         """Build the system f(z) = y(z) - y_f, independent of tau (a Newton polish)."""
         return _TargetHomotopy(self, None)
+
+
+def full_costates(geometry, free_costates):
+    """Six costates from those of the free elements (zeros where the problem is reduced)."""
+    lam = np.zeros(6)
+    lam[geometry.free] = free_costates
+    return lam
 
 
 def initial_values(geometry, costates, **more):
@@ -168,25 +177,34 @@ class PowerLimitedEnd:
 
     def full_costates(self, costates):
         """Six costates from the free ones."""
-        lam = np.zeros(6)
-        lam[self.geometry.free] = costates
-        return lam
+        return full_costates(self.geometry, costates)
 
-    def end_state(self, z):
-        """Propagate the unknowns z to K_f: an `end_conditions.EndState`."""
-        g, layout = self.geometry, self.compiled.layout
+    def _propagate(self, compiled, z, **initial):
+        """
+        Propagate the unknowns z to K_f with a compiled system (the initial values `initial`).
+
+        :return: (the integrator at K_f, its outcome, K_f, H and its derivatives there).
+        """
+        g, layout = self.geometry, compiled.layout
         costates, k_final, l_t = self.conditions.split(z)
         pars = layout.par_values({'sigma': self.sigma, integrators.TIME_COSTATE: l_t,
                                   **g.force_values})
-        state0 = layout.initial_state(initial_values(g, self.full_costates(costates), t=0.0))
-        ta = reset(self.compiled.integrator, state0, g.k0, pars)
-        max_steps = int(g.max_steps * max(1.0, (k_final - g.k0) / (g.kf - g.k0)))
-        outcome = ta.propagate_until(k_final, max_steps=max_steps, callback=self.interrupt)
+        state0 = layout.initial_state(initial_values(g, self.full_costates(costates), t=0.0,
+                                                     **initial))
+        ta = reset(compiled.integrator, state0, g.k0, pars)
+        outcome = ta.propagate_until(k_final, max_steps=g.max_steps_to(k_final),
+                                     callback=self.interrupt)
         check_outcome(outcome, 'power-limited propagation')
+        values = self.end_function(np.append(ta.state[:12], k_final),
+                                   pars=integrators.function_pars(self.end_function, pars))
+        return ta, outcome, k_final, values
+
+    def end_state(self, z):
+        """Propagate the unknowns z to K_f: an `end_conditions.EndState`."""
+        layout = self.compiled.layout
+        ta, outcome, k_final, values = self._propagate(self.compiled, z)
         self.last_steps = outcome[3]
         final = ta.state[:len(layout.states)].copy()
-        values = self.end_function(np.append(final[:12], k_final),
-                                   pars=integrators.function_pars(self.end_function, pars))
         gradient = values[1:13]
         rates = np.concatenate([gradient[6:], -gradient[:6],
                                 [values[-1]] if self.conditions.timed else []])
@@ -203,22 +221,12 @@ class PowerLimitedEnd:
 
     def terminal_state(self, z):
         """Propagate z to K_f without variational equations: an `end_conditions.EndState`."""
-        g = self.geometry
         compiled = integrators.power_limited_extremal(self.spec.solver['integrator_tolerance'],
-                                                      g.perturbations, self.conditions.timed)
-        costates, k_final, l_t = self.conditions.split(z)
-        pars = compiled.layout.par_values({'sigma': self.sigma, integrators.TIME_COSTATE: l_t,
-                                           **g.force_values})
-        state0 = compiled.layout.initial_state(
-            initial_values(g, self.full_costates(costates), t=0.0, J1=0.0))
-        ta = reset(compiled.integrator, state0, g.k0, pars)
-        max_steps = int(g.max_steps * max(1.0, (k_final - g.k0) / (g.kf - g.k0)))
-        outcome = ta.propagate_until(k_final, max_steps=max_steps, callback=self.interrupt)
-        check_outcome(outcome, 'power-limited propagation')
-        final = ta.state.copy()
-        values = self.end_function(np.append(final[:12], k_final),
-                                   pars=integrators.function_pars(self.end_function, pars))
-        return end_conditions.EndState(compiled.layout, final, None, None, k_final, values)
+                                                      self.geometry.perturbations,
+                                                      self.conditions.timed)
+        ta, _, k_final, values = self._propagate(compiled, z, J1=0.0)
+        return end_conditions.EndState(compiled.layout, ta.state.copy(), None, None, k_final,
+                                       values)
 
     def system(self, z_start, final=False):
         """Return the residual homotopy from z_start (final: Newton on R = 0 alone)."""
@@ -387,10 +395,7 @@ class PowerLimited(contract.Problem):
         try:
             system = problem.homotopy(z0)
         except integrators.IntegrationError as error:
-            status = run.interrupt.reason or 'start_failed'
-            return continuation.ContinuationResult(
-                z0, 0.0, False, status, f'{status} before the first step ({error})', math.inf,
-                np.full((len(z0), len(z0)), np.nan), 0, 0, 0), problem.full_costates(z0)
+            return end_conditions.start_failed(run, z0, error), problem.full_costates(z0)
         result = run.continue_stage('power_limited', problem, system, z0,
                                     run.stage_end_tolerance(), set_up=1)
         if result.converged and run.polish and final:

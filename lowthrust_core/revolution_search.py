@@ -68,6 +68,21 @@ class RangeWalk:
                        else np.zeros(self.size))
         self.k_rate = None
         """dR~/dK_f at the last evaluation with variations (None before the first)."""
+        self.last = None
+        """(z, EndState) of the last propagation without variations: the point's H~ and cost
+        at the end of a walk are read from it, not propagated again."""
+
+    def end_state(self, z):
+        """Return the EndState of the last propagation if it was at z, else None."""
+        if self.last is not None and np.array_equal(self.last[0], z):
+            return self.last[1]
+        return None
+
+    def _terminal_rows(self, z):
+        """Fixed-range rows of R at z, from the propagation without variations."""
+        end = self.problem.terminal_state(z)
+        self.last = (z, end)
+        return self.problem.conditions.values(end)[0][self.rows]
 
     def unknowns(self, c, tau):
         """Return the free-range unknowns z of the reduced unknowns c at tau."""
@@ -80,22 +95,22 @@ class RangeWalk:
         try:
             z = self.unknowns(c, tau)
             jacobian = self.problem.shoot(z)[1]
-            value = self.problem.terminal_residual(z)
+            value = self._terminal_rows(z)
         except integrators.IntegrationError:
             nan = np.full(self.size, np.nan)
             return nan, np.full((self.size, self.size), np.nan), nan
         rows = jacobian[self.rows]
         self.k_rate = rows[:, self.column]
-        return (value[self.rows] - (1.0 - tau) * self.offset,
+        return (value - (1.0 - tau) * self.offset,
                 np.delete(rows, self.column, axis=1),
                 self.k_rate * (self.k_b - self.k_a) + self.offset)
 
     def residual(self, c, tau):
         try:
-            value = self.problem.terminal_residual(self.unknowns(c, tau))
+            value = self._terminal_rows(self.unknowns(c, tau))
         except integrators.IntegrationError:
             return np.full(self.size, np.nan)
-        return value[self.rows] - (1.0 - tau) * self.offset
+        return value - (1.0 - tau) * self.offset
 
 
 @dataclasses.dataclass
@@ -165,24 +180,24 @@ class _Search:
             raise _Stop(result)
         return result
 
-    def point(self, z, **more):
+    def point(self, z, end=None, **more):
         """
-        Evaluate H~ and the cost at z (one propagation without variations): a Point.
+        Evaluate H~ and the cost at z: a Point.
 
+        From `end`, the EndState at z when known, else one propagation without variations.
         None when the propagation fails; _Stop when the run was cancelled or ran out of time.
         """
-        self.run.stats['residual_propagations'] += 1
-        self.propagations += 1
         try:
-            end = self.problem.terminal_state(z)
+            if end is None:
+                self.run.stats['residual_propagations'] += 1
+                self.propagations += 1
+                end = self.problem.terminal_state(z)
         except integrators.IntegrationError as error:
             reason = self.run.interrupt.reason
             if reason is None:
                 return None
-            raise _Stop(continuation.ContinuationResult(
-                np.asarray(z, dtype=float), 0.0, False, reason,
-                f'{reason} in the search over revolutions ({error})', math.inf,
-                np.full((len(z), len(z)), np.nan), 0, 0, 0)) from None
+            raise _Stop(continuation.ContinuationResult.failed(
+                z, reason, f'{reason} in the search over revolutions ({error})')) from None
         k_final = self.conditions.split(z)[1]
         self.walked = [min(self.walked[0], k_final), max(self.walked[1], k_final)]
         return Point(np.asarray(z, dtype=float), k_final,
@@ -197,8 +212,8 @@ class _Search:
         except integrators.IntegrationError as error:
             raise _Stop(end_conditions.start_failed(self.run, z0, error)) from None
         result = self.stage(walk, walk.start)
-        origin = (self.point(result.z, jacobian=result.jacobian, k_rate=walk.k_rate)
-                  if result.converged else None)
+        origin = (self.point(result.z, walk.end_state(result.z), jacobian=result.jacobian,
+                             k_rate=walk.k_rate) if result.converged else None)
         if origin is None:
             raise _Stop(result if not result.converged else dataclasses.replace(
                 result, converged=False, status='stalled',
@@ -218,7 +233,7 @@ class _Search:
         result = self.stage(walk, walk.start, here.start(k_final))
         if not result.converged:
             return None
-        return self.point(result.z, jacobian=result.jacobian,
+        return self.point(result.z, walk.end_state(result.z), jacobian=result.jacobian,
                           k_rate=here.k_rate if walk.k_rate is None else walk.k_rate)
 
     def trough(self, low, high):
