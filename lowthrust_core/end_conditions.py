@@ -24,7 +24,7 @@ import math
 
 import numpy as np
 
-from . import continuation, integrators, revolution_search
+from . import continuation, integrators
 
 TIME_COSTATE = integrators.TIME_COSTATE
 K_FINAL = 'k_final'
@@ -225,9 +225,10 @@ def free_end_stage(run, factory, start):
     """
     Continue from the paper's solution to the spec's end conditions, then polish.
 
-    :param run: the `solver.Run`.
+    :param run: the `solver.Run` (its `search_revolutions` is the search over revolution
+        counts, a globalisation above the problems that this module does not import).
     :param factory: callable spec -> shooting function with `conditions`, `system` and
-        `smooth_in_range` (whether `revolution_search` can walk its range).
+        `smooth_in_range` (whether the search can walk its range).
     :param start: the free costates of the paper's solution (K_f = K0 + 2 pi N, l_t = 0).
     :return: (ContinuationResult, the last shooting function, free costates).
 
@@ -240,7 +241,7 @@ def free_end_stage(run, factory, start):
     conditions = problem.conditions
     z0 = conditions.join(start, conditions.geometry.kf, 0.0)
     if conditions.free_range and conditions.free_longitude and problem.smooth_in_range:
-        result = revolution_search.search(run, problem, z0)
+        result = run.search_revolutions(problem, z0)
     else:
         try:
             system = problem.system(z0)

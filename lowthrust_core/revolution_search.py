@@ -17,7 +17,7 @@ So the search (docs/method.md, section 9):
    of the step nearer it;
 3. goes on each way while the cost keeps improving, and stops WINDOW_REVOLUTIONS past the
    lowest point seen that way (or where the family ends: a step that fails, a range below
-   one step or above spec.MAX_REVOLUTIONS);
+   one step or above limits.MAX_REVOLUTIONS);
 4. returns the lowest trough.
 The answer is the best minimum within WINDOW_REVOLUTIONS of a descent from the guess: the
 global one when the ripple rides on a trend with one minimum, as in Fig. 1.
@@ -28,7 +28,7 @@ import math
 
 import numpy as np
 
-from . import continuation, end_conditions, integrators
+from . import continuation, end_conditions, integrators, limits
 
 STAGE = 'revolution_search'
 """Label of the search in the solve's stages."""
@@ -151,10 +151,9 @@ class _Search:
         self.problem = problem
         self.conditions = problem.conditions
         self.h_row = self.conditions.rows.index(end_conditions.HAMILTONIAN_ROW)
-        from .spec import MAX_REVOLUTIONS  # here: spec imports the problems, which import us
         geometry = self.conditions.geometry
         self.k_limits = (geometry.k0 + 2.0 * math.pi * STEP_REVOLUTIONS,
-                         geometry.k0 + 2.0 * math.pi * MAX_REVOLUTIONS)
+                         geometry.k0 + 2.0 * math.pi * limits.MAX_REVOLUTIONS)
         self.troughs = []
         self.walked = [geometry.kf, geometry.kf]
         self.steps = self.propagations = 0

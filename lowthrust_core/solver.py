@@ -18,7 +18,7 @@ import time
 
 import numpy as np
 
-from . import continuation, integrators, problems
+from . import continuation, integrators, problems, revolution_search
 from .solution import Solution
 
 CONTINUATION_TOLERANCE = 1e-10
@@ -83,6 +83,19 @@ class Run:
         problem = factory(self.coarse if coarse else self.spec)
         problem.interrupt = self.interrupt
         return problem
+
+    def search_revolutions(self, problem, z0):
+        """
+        Search the revolution counts of a free range and longitude (`revolution_search`).
+
+        The problems reach the search through the run, so that it sits above them in the
+        module graph (docs/architecture.md, "Layers"): it drives their shooting functions.
+
+        :param problem: the free-range, free-longitude shooting function.
+        :param z0: its unknowns at the guessed range.
+        :return: the ContinuationResult of the free-range conditions at the lowest trough.
+        """
+        return revolution_search.search(self, problem, z0)
 
     def stage_end_tolerance(self):
         """Residual tolerance at the end of a continuation stage."""

@@ -31,6 +31,7 @@ import numpy as np
 import yaml
 
 from . import elements, problems
+from .limits import MAX_REVOLUTIONS, MIN_REVOLUTIONS
 from .units import CanonicalUnits, G0_M_S2
 
 PROBLEMS = tuple(problems.REGISTRY)
@@ -38,13 +39,6 @@ J2_LIMIT = 0.1
 """Largest accepted J2 (the giant planets have about 0.015; the Earth 1.08e-3)."""
 J2_RADIUS_KM = 6378.137
 """Default reference radius of J2 [km]: the Earth's equatorial radius (WGS 84, EGM96)."""
-MIN_REVOLUTIONS = 1e-3
-"""Smallest angular range accepted [revolutions]; at 1e-300 the K grid of the integrators
-collapses to one point (heyoka: non-monotonic time grid)."""
-MAX_REVOLUTIONS = 1000.0
-"""Largest angular range accepted [revolutions]. `Solution.summary` samples every degree of
-K whatever the outcome: 5.9 s in all with a 1 s budget at 1000 revolutions, more than
-120 s (stopped there) at 50000."""
 MU_LIMITS_KM3_S2 = (1e-3, 1e12)
 """Range of the central body's GM [km^3/s^2] (a small moon to beyond the Sun's 1.3e11); at
 1e-300 or 1e300 the canonical units overflow (ZeroDivisionError in the solver)."""

@@ -16,7 +16,7 @@ neither unset nor read while uninitialised, so the params file chooses the orbit
 from dataclasses import dataclass
 import os
 
-from lowthrust_core import spec as core_spec
+from lowthrust_core import limits as core_limits, spec as core_spec
 from lowthrust_ros import PACKAGE
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.parameter import Parameter
@@ -105,7 +105,7 @@ def _transfer_parameters():
         ParameterSpec('problem', str, 'optimal control problem', tuple(core_spec.PROBLEMS)),
         ParameterSpec('revolutions', float, 'angular range of the transfer dK / 2 pi [rev] '
                       '(the guess when angular_range is free)',
-                      (core_spec.MIN_REVOLUTIONS, core_spec.MAX_REVOLUTIONS)),
+                      (core_limits.MIN_REVOLUTIONS, core_limits.MAX_REVOLUTIONS)),
         ParameterSpec('final_longitude', str, 'arrival true longitude: fixed (L0 + 360 deg x '
                       'revolutions) or free', core_spec.END_CHOICES),
         ParameterSpec('angular_range', str, "range of K: fixed (the paper's) or free",
