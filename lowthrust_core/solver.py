@@ -60,6 +60,9 @@ class Run:
         self.stats = {'continuation_steps': 0, 'rejected_steps': 0, 'propagations': 0,
                       'residual_propagations': 0}
         self.stages = []
+        self.progress_detail = {}
+        """What a globalisation says of where it is (SI keys, `solve`'s `progress`): set by
+        it before each stage it runs, passed to each progress call of that stage."""
 
     def step(self, spec):
         """
@@ -72,6 +75,7 @@ class Run:
         other.started, other.interrupt = self.started, self.interrupt
         other.compiled = self.compiled
         other.stats, other.stages = self.stats, self.stages
+        other.progress_detail = self.progress_detail
         return other
 
     def problem(self, factory, coarse=True):
@@ -122,7 +126,9 @@ class Run:
         done = (self.stats['propagations'] + self.stats['residual_propagations'] + set_up)
 
         def stage_progress(tau, residual, step):
-            self.progress(tau, residual, step, label, done + counted.count)
+            detail = dict(self.progress_detail,
+                          elapsed_s=time.perf_counter() - self.started)
+            self.progress(tau, residual, step, label, done + counted.count, detail)
         result = continuation.continue_to_one(
             counted, z0, settings, None if self.progress is None else stage_progress,
             self.cancel, start)
@@ -201,20 +207,22 @@ class _Counted:
 
 def _wrap_progress(progress):
     """
-    Accept progress callbacks of 3 to 5 arguments.
+    Accept progress callbacks of 3 to 6 arguments.
 
-    (tau, residual, step), + the stage label, + the propagations made so far in the solve.
+    (tau, residual, step), + the stage label, + the propagations made so far in the solve,
+    + the detail dict (`solve`).
     """
     if progress is None:
         return None
     signature = inspect.signature(progress)
-    for count in (5, 4, 3):
+    for count in (6, 5, 4, 3):
         try:
-            signature.bind(*(0.0, 0.0, 0, '', 0)[:count])
+            signature.bind(*(0.0, 0.0, 0, '', 0, {})[:count])
         except TypeError:
             continue
         return lambda *values: progress(*values[:count])
-    raise TypeError('progress must accept (tau, residual, step[, stage[, propagations]])')
+    raise TypeError('progress must accept (tau, residual, step[, stage[, propagations'
+                    '[, detail]]])')
 
 
 def solve(spec, progress=None, cancel=None, initial_costates=None, certify=True):
@@ -222,8 +230,13 @@ def solve(spec, progress=None, cancel=None, initial_costates=None, certify=True)
     Solve the transfer `spec` with the problem `problems.REGISTRY[spec.problem]`.
 
     :param spec: a validated TransferSpec.
-    :param progress: optional callable(tau, max_residual, step[, stage[, propagations]])
-        after each accepted continuation step (propagations: all made so far in the solve).
+    :param progress: optional callable(tau, max_residual, step[, stage[, propagations[,
+        detail]]]) after each accepted continuation step (propagations: all made so far in
+        the solve; detail: a dict with `elapsed_s`, the wall time of the solve so far [s],
+        and what the running globalisation says of where it is, in SI: for the search over
+        revolutions `revolutions` (the range being tried), `cost` and `cost_name`
+        (`final_mass_kg` or `energy_cost_m2_s3`), `best_revolutions` and `best_cost`; for
+        a continuation in the flight time `time_of_flight_days`).
     :param cancel: optional callable() -> bool, polled during every propagation.
     :param initial_costates: optional costates (canonical, as in `Solution.costates`) to
         start from, for example a neighbouring solution: 6 values start the power-limited

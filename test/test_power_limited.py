@@ -168,3 +168,16 @@ def test_warm_start_from_a_solution_needs_no_continuation_work(seed_spec, seed_s
     assert again.converged, again.message
     assert_allclose(again.costates, seed_solution.costates, rtol=1e-8, atol=1e-12)
     assert again.stats['propagations'] < seed_solution.stats['propagations']
+
+
+def test_progress_detail_carries_the_wall_time_of_the_solve(seed_spec):
+    """A six-argument progress hook gets the detail dict: elapsed_s rises within the solve."""
+    elapsed = []
+
+    def progress(tau, residual, step, stage, propagations, detail):
+        elapsed.append(detail['elapsed_s'])
+
+    solution = lc.solve(seed_spec, progress=progress)
+    assert solution.converged
+    assert elapsed and elapsed == sorted(elapsed)
+    assert 0.0 < elapsed[0] and elapsed[-1] <= solution.stats['wall_time_s']
