@@ -1,0 +1,154 @@
+"""
+The epoch and the geocentric Sun and Moon of the dynamics, against independent formulas.
+
+The Sun and the Moon of the dynamics (heyoka's VSOP2013 and ELP2000, truncated, in EME2000)
+against pyerfa's `epv00` and `moon98` (a different theory each) over the year 2027 at hourly
+epochs. The bounds are derived from the errors of each side (docs/validation.md, section
+"The Sun and the Moon of the dynamics"): the truncation error of the dynamics' theory,
+measured against the same theory at a 1000 times finer threshold by bench/sky_models.py,
+plus the error erfa documents for its own model, plus the coarse Moon that puts the Earth in
+the Earth-Moon barycentre (its error / 82.3). Both sides use the same frame bias matrix
+(checked against erfa's), so the frame adds nothing.
+"""
+
+import math
+
+import erfa
+from lowthrust_core import ephemeris, epochs
+from lowthrust_core.units import CanonicalUnits
+import numpy as np
+import pytest
+
+HOURS_2027 = 2461406.5 + np.arange(0, 365 * 24 + 1) / 24.0
+"""TDB Julian dates: every hour of 2027 (the TT - TDB difference, 1.7 ms, is immaterial)."""
+
+SUN_TRUNCATION_KM = (691.0, 350.0)
+"""Max and RMS over 2027 of VSOP2013 at SUN_THRESHOLD (1e-6) against 1e-9 [km]."""
+EPV00_KM = (11.2, 3.7)
+"""erfa.epv00's heliocentric Earth against DE405, 1900-2100: max and RMS [km] (its notes)."""
+BARYCENTRE_MOON_KM = 1710.0 / 82.3
+"""ELP2000 at BARYCENTRE_MOON_THRESHOLD (1e-3) against 1e-8, max 1706 km, times mu_M/mu_EM."""
+MOON_TRUNCATION_KM = (11.8, 5.2)
+"""Max and RMS over 2027 of ELP2000 at MOON_THRESHOLD (3e-6) against 1e-8 [km]."""
+MOON98_KM = (31.7, 6.1)
+"""erfa.moon98 against ELP/MPP02, 1950-2100: max and RMS [km] (its notes)."""
+THEORY_KM = 1.0
+"""Allowance for the full theories (VSOP2013, ELP2000-82B) against DE405 / ELP/MPP02 [km]."""
+
+
+def _erfa_sun_km(jd):
+    """Geocentric Sun [km] in EME2000 from erfa: -heliocentric Earth of epv00, rotated by rb."""
+    bias = erfa.bp00(epochs.J2000_JD, 0.0)[0]
+    heliocentric = np.array([erfa.epv00(day, 0.0)[0]['p'] for day in jd])
+    return -(heliocentric @ bias.T).T * ephemeris.AU_KM
+
+
+def _erfa_moon_km(jd):
+    """Geocentric Moon [km] in EME2000 from erfa.moon98 (GCRS), rotated by rb."""
+    bias = erfa.bp00(epochs.J2000_JD, 0.0)[0]
+    moon = np.array([erfa.moon98(day, 0.0)['p'] for day in jd])
+    return (moon @ bias.T).T * ephemeris.AU_KM
+
+
+def _centuries(jd):
+    return (jd - epochs.J2000_JD) / epochs.DAYS_PER_JULIAN_CENTURY
+
+
+def _errors(model, reference):
+    distance = np.linalg.norm(model - reference, axis=0)
+    return float(distance.max()), float(np.sqrt(np.mean(distance ** 2)))
+
+
+def test_frame_bias_is_erfa_s():
+    assert np.abs(ephemeris.frame_bias() - erfa.bp00(epochs.J2000_JD, 0.0)[0]).max() < 1e-12
+
+
+def test_fk5_to_eme2000_is_a_rotation_by_tens_of_milliarcseconds():
+    matrix = ephemeris.fk5_to_eme2000()
+    assert np.abs(matrix @ matrix.T - np.eye(3)).max() < 1e-15
+    angle = math.acos((np.trace(matrix) - 1.0) / 2.0)
+    assert 1e-8 < angle < 50e-3 / 206264.806
+
+
+def test_sun_against_erfa_over_2027():
+    max_km, rms_km = _errors(ephemeris.evaluator('sun')(_centuries(HOURS_2027)),
+                             _erfa_sun_km(HOURS_2027))
+    print(f'Sun against erfa.epv00, 2027 hourly: max {max_km:.1f} km, RMS {rms_km:.1f} km')
+    assert max_km < SUN_TRUNCATION_KM[0] + EPV00_KM[0] + BARYCENTRE_MOON_KM + THEORY_KM
+    assert rms_km < SUN_TRUNCATION_KM[1] + EPV00_KM[1] + BARYCENTRE_MOON_KM + THEORY_KM
+
+
+def test_moon_against_erfa_over_2027():
+    max_km, rms_km = _errors(ephemeris.evaluator('moon')(_centuries(HOURS_2027)),
+                             _erfa_moon_km(HOURS_2027))
+    print(f'Moon against erfa.moon98, 2027 hourly: max {max_km:.1f} km, RMS {rms_km:.1f} km')
+    assert max_km < MOON_TRUNCATION_KM[0] + MOON98_KM[0] + THEORY_KM
+    assert rms_km < MOON_TRUNCATION_KM[1] + MOON98_KM[1] + THEORY_KM
+
+
+def test_the_barycentre_offset_is_in_the_sun():
+    """Without the Moon's offset of the Earth the Sun is off by ~4670 km (a = 384400/82.3)."""
+    centuries = _centuries(HOURS_2027[::24])
+    with_offset = ephemeris.evaluator('sun')(centuries)
+    reference = _erfa_sun_km(HOURS_2027[::24])
+    moon = ephemeris.evaluator('moon')(centuries)
+    offset = ephemeris.MOON_GM_ELP / (ephemeris.EARTH_GM_ELP + ephemeris.MOON_GM_ELP) * moon
+    without = _errors(with_offset - offset, reference)[1]
+    assert 4000.0 < without < 5500.0
+    assert _errors(with_offset, reference)[1] < 0.15 * without
+
+
+def test_time_values_turn_flight_time_into_centuries():
+    units = CanonicalUnits(42164e3, 3.986004418e14)
+    epoch = epochs.parse_utc('2027-03-20T12:00:00')
+    epoch_jc, tu_jc, km_du = ephemeris.time_values(epoch.tdb, units)
+    days = 30.0
+    flight_tu = days * epochs.SECONDS_PER_DAY / units.time_s
+    expected = (epoch.tdb + days - epochs.J2000_JD) / 36525.0
+    centuries = ephemeris.time_argument(flight_tu, epoch_jc, tu_jc)
+    assert centuries == pytest.approx(expected, abs=1e-15)
+    assert km_du * 42164.0 == pytest.approx(1.0, rel=1e-15)
+
+
+def test_epoch_time_scales():
+    """TT - UTC = 37 s + 32.184 s since 2017; TDB - TT against its leading term."""
+    epoch = epochs.parse_utc('2027-03-20T12:00:00')
+    utc_day_fraction = 0.5
+    tt_minus_utc = ((epoch.tt_jd[0] - 2461484.5) + epoch.tt_jd[1] - utc_day_fraction) * 86400
+    assert tt_minus_utc == pytest.approx(69.184, abs=1e-6)
+    # TDB - TT = 1.657 ms sin g + 0.022 ms sin(L - L_J), g the Sun's mean anomaly (the
+    # Explanatory Supplement's approximation, good to about 30 microseconds).
+    days = epoch.tdb - epochs.J2000_JD
+    g = math.radians(357.53 + 0.98560028 * days)
+    l_minus_lj = math.radians(246.11 + 0.90251792 * days)
+    approximate_s = 0.001657 * math.sin(g) + 0.000022 * math.sin(l_minus_lj)
+    tdb_minus_tt_s = (epoch.tdb_jd[1] - epoch.tt_jd[1]) * 86400.0
+    assert tdb_minus_tt_s == pytest.approx(approximate_s, abs=3e-5)
+
+
+def test_a_leap_second_is_one_second():
+    before = epochs.parse_utc('2016-12-31T23:59:60')
+    after = epochs.parse_utc('2017-01-01T00:00:00')
+    assert sum(after.tt_jd) - sum(before.tt_jd) == pytest.approx(1.0 / 86400.0, abs=1e-10)
+
+
+@pytest.mark.parametrize('text, reason', [
+    ('2027-02-30T00:00:00', 'bad day'),
+    ('2027-03-20T24:30:00', 'bad hour'),
+    ('2017-12-31T23:59:60', 'no leap second'),
+    ('20.03.2027', 'not an ISO 8601'),
+    ('2027-03-20T12:00:00+02:00', 'must be Z or'),
+    ('1959-12-31T23:59:59', 'outside the range'),
+    ('2100-01-01T00:00:00', 'outside the range'),
+    (20270320, 'as text'),
+])
+def test_bad_epochs_are_refused_with_the_reason(text, reason):
+    with pytest.raises(ValueError, match=reason):
+        epochs.parse_utc(text)
+
+
+def test_a_flight_past_the_ephemerides_is_refused():
+    epoch = epochs.parse_utc('2099-06-01T00:00:00')
+    epochs.check_span(epoch, 200 * 86400.0)
+    with pytest.raises(ValueError, match='ends past the range'):
+        epochs.check_span(epoch, 250 * 86400.0)
