@@ -18,10 +18,29 @@ Conventions, stated once:
 - Results are objects: `solver.solve` returns a `solution.Solution` with `converged`,
   `status`, `message` and the numbers; a failed solve is a result, not an exception.
   Invalid input raises `spec.SpecError`, whose `field` names the offending key.
+
+The names below are imported on first use (PEP 562 `__getattr__`): `import lowthrust_core`
+and the command line (`lowthrust_core.cli`) start without loading the solver and heyoka.
 """
 
-from .solution import Solution
-from .solver import solve
-from .spec import load, parse, SpecError, TransferSpec
+import importlib
 
-__all__ = ['Solution', 'SpecError', 'TransferSpec', 'load', 'parse', 'solve']
+_PUBLIC = {'Solution': 'solution', 'SpecError': 'spec', 'TransferSpec': 'spec', 'load': 'spec',
+           'parse': 'spec', 'solve': 'solver'}
+"""Public name -> the module of lowthrust_core that defines it."""
+
+__all__ = sorted(_PUBLIC)
+
+
+def __getattr__(name):
+    """Return a public name (`lowthrust_core.solve`, ...), importing its module once."""
+    if name not in _PUBLIC:
+        raise AttributeError(f'module {__name__!r} has no attribute {name!r}')
+    value = getattr(importlib.import_module(f'.{_PUBLIC[name]}', __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    """List the module's names with the public ones not imported yet."""
+    return sorted(set(globals()) | set(_PUBLIC))

@@ -1,17 +1,23 @@
 """
 CCSDS Navigation Data Messages of a solution: the OEM (ephemeris) and the OCM (with thrust).
 
-Written and read with the `ccsds-ndm` library (CCSDS 502.0-B-3, ODM 3.0), never formatted
-by hand; the reference with excerpts is docs/files.md ("CCSDS messages").
+Built, validated and written with the ccsds-ndm-py library (`ccsds_ndm`, MPL-2.0; CCSDS
+502.0-B-3, ODM 3.0), never formatted by hand, each message in KVN and in XML (the names in
+`file_names.CCSDS_FILES`); the reference with excerpts is docs/files.md ("CCSDS messages").
 
-- `trajectory.oem` (KVN, OEM 3.0): one segment, the Cartesian state of every profile.csv
-  row (position km, velocity km/s, as CCSDS wants them).
-- `trajectory.ocm.xml` (XML, OCM 3.0; ccsds-ndm 3.1.1 writes an OCM only as XML): the same
-  states as a CARTPV trajectory block with times relative to EPOCH_TZERO, the physical block
-  (initial wet mass, maximum thrust), and the thrust: one maneuver block per thrust arc of a
-  constant-thrust solution (MAN_ID ARC_001, ...), one for the whole transfer otherwise;
-  each line is TIME_RELATIVE [s], MAN_DURA [s], DELTA_MASS [kg], ACC_X/Y/Z [km/s**2] in
-  the RTN frame, ACC_INTERP ON (interpolate linearly to the next line).
+- `trajectory.oem`, `trajectory.oem.xml` (OEM 3.0): one segment, the Cartesian state of
+  every profile.csv row (position km, velocity km/s, as CCSDS wants them).
+- `trajectory.ocm`, `trajectory.ocm.xml` (OCM 3.0): the same states as a CARTPV trajectory
+  block with times relative to EPOCH_TZERO, the physical block (initial wet mass, maximum
+  thrust), and the thrust: one maneuver block per thrust arc of a constant-thrust solution
+  (MAN_ID ARC_001, ...), one for the whole transfer otherwise; each line is TIME_RELATIVE
+  [s], MAN_DURA [s], DELTA_MASS [kg], ACC_X/Y/Z [km/s**2] in the RTN frame, ACC_INTERP ON
+  (interpolate linearly to the next line).
+
+The header says what the solution is, read from its summary (`solution_comment`): the
+revolutions flown (and the guess of a free range), the flight time, the arrival longitude.
+Every message is checked by the library before it is written (`Oem.validate`, the writer's
+own checks) and once written (parsed back by `ccsds_ndm.from_str`).
 
 Frame (REF_FRAME EME2000): the positions are in the inertial frame the orbit elements of
 the specification are given in; lowthrust models no precession or nutation, so that frame
@@ -22,20 +28,17 @@ precession since 2000 (about 50 arcsec per year in longitude) and the nutation.
 Epochs (TIME_SYSTEM TT): the departure is at `epoch` (default DEFAULT_EPOCH, J2000.0), and
 every sample at the departure plus its time since departure in SI seconds (TT is uniform:
 no leap seconds), printed to the microsecond.
+
+The library and numpy are imported by the functions that build or read a message, not with
+this module: the command line imports it for its epoch option, and `lowthrust --help` or a
+solve without `--save` should not pay for them.
 """
+
 
 import datetime
 
-from ccsds_ndm.mapping import NDMFileFormats
-from ccsds_ndm.models.ndmxml4 import ndmxml_4_0_0_common_4_0 as common
-from ccsds_ndm.models.ndmxml4 import ndmxml_4_0_0_ocm_3_0 as ocm
-from ccsds_ndm.models.ndmxml4 import ndmxml_4_0_0_oem_3_0 as oem
-from ccsds_ndm.models.ndmxml4.ndmxml_4_0_0_master_4_0 import Ocm, Oem
-from ccsds_ndm.ndm_io import NdmIo
-import numpy as np
+from . import file_names
 
-OEM_FILE = 'trajectory.oem'
-OCM_FILE = 'trajectory.ocm.xml'
 DEFAULT_EPOCH = datetime.datetime(2000, 1, 1, 12, 0, 0)
 """Departure epoch when none is given: J2000.0, 2000-01-01T12:00:00 TT."""
 TIME_SYSTEM = 'TT'
@@ -55,6 +58,10 @@ MAN_COMMENT = ('MAN_DURA s, DELTA_MASS kg, ACC_X/Y/Z km/s**2 in RTN (radial, tra
 
 class EpochError(ValueError):
     """An epoch option that is not an ISO 8601 date and time without a time zone."""
+
+
+class MessageError(ValueError):
+    """A message that ccsds-ndm-py finds invalid (a defect of this writer)."""
 
 
 def parse_epoch(text):
@@ -85,36 +92,51 @@ def center_name(spec):
     return 'EARTH' if close else 'UNKNOWN'
 
 
-def _header(spec, now):
-    return common.OdmHeader(comment=[f'lowthrust solution {spec.name}: {spec.problem}, '
-                                     f'{spec.revolutions:g} revolutions, central body GM '
-                                     f'{spec.mu_km3_s2!r} km**3/s**2'],
-                            creation_date=now.strftime('%Y-%m-%dT%H:%M:%S'),
-                            originator=ORIGINATOR)
+def solution_comment(spec, summary):
+    """
+    Return the first header comment: the solution as flown, read from its summary.
+
+    The revolutions flown (`summary['revolutions']`, the optimised range of a free one, then
+    the guess it started from), the time of flight and the arrival true longitude in
+    [0, 360) deg; the status when the solve did not converge.
+    """
+    flown = f'{summary["revolutions"]:.6g} revolutions flown'
+    if spec.angular_range == 'free':
+        guess = getattr(spec, 'revolutions', None)
+        flown += ' (free range' + ('' if guess is None else f', guess {guess:g}') + ')'
+    state = '' if summary.get('converged') else f' (not converged: {summary.get("status")})'
+    return (f'lowthrust solution {spec.name}: {spec.problem}{state}, {flown}, time of flight '
+            f'{summary["time_of_flight_days"]:.6f} days, arrival true longitude '
+            f'{summary["final_true_longitude_deg"] % 360.0:.6f} deg')
+
+
+def _header(ndm, spec, summary, now):
+    return ndm.OdmHeader(
+        comment=[solution_comment(spec, summary),
+                 f'Central body GM {spec.mu_km3_s2!r} km**3/s**2'],
+        creation_date=now.strftime('%Y-%m-%dT%H:%M:%S'), originator=ORIGINATOR)
 
 
 def _samples(profile):
-    """Return the times [s], positions [km] and velocities [km/s] of the profile as lists."""
-    return (profile['time_s'].tolist(),
-            (np.column_stack([profile['x_m'], profile['y_m'], profile['z_m']]) / 1e3).tolist(),
-            (np.column_stack([profile['vx_m_s'], profile['vy_m_s'], profile['vz_m_s']])
-             / 1e3).tolist())
+    """Return the times [s], positions [km] and velocities [km/s] of the profile as arrays."""
+    import numpy as np
+    return (np.asarray(profile['time_s'], dtype=float),
+            np.column_stack([profile['x_m'], profile['y_m'], profile['z_m']]) / 1e3,
+            np.column_stack([profile['vx_m_s'], profile['vy_m_s'], profile['vz_m_s']]) / 1e3)
 
 
-def oem_message(spec, profile, epoch, now):
+def oem_message(spec, summary, profile, epoch, now):
     """Build the OEM of a solution (the arguments of `message_texts`); return the Oem."""
-    states = [common.StateVectorAccType(
-        epoch=format_epoch(epoch, t), x=common.PositionTypeUo(value=r[0]),
-        y=common.PositionTypeUo(value=r[1]), z=common.PositionTypeUo(value=r[2]),
-        x_dot=common.VelocityTypeUo(value=v[0]), y_dot=common.VelocityTypeUo(value=v[1]),
-        z_dot=common.VelocityTypeUo(value=v[2]))
-        for t, r, v in zip(*_samples(profile))]
-    metadata = oem.OemMetadata(
+    import ccsds_ndm as ndm
+    import numpy as np
+    time_s, position, velocity = _samples(profile)
+    epochs = [format_epoch(epoch, t) for t in time_s.tolist()]
+    metadata = ndm.OemMetadata(
         comment=[FRAME_COMMENT, EPOCH_COMMENT], object_name=spec.name, object_id='UNKNOWN',
         center_name=center_name(spec), ref_frame=REF_FRAME, time_system=TIME_SYSTEM,
-        start_time=states[0].epoch, stop_time=states[-1].epoch)
-    return Oem(header=_header(spec, now), body=oem.OemBody(segment=[oem.OemSegment(
-        metadata=metadata, data=oem.OemData(state_vector=states))]))
+        start_time=epochs[0], stop_time=epochs[-1])
+    data = ndm.OemData.from_numpy(epochs, np.hstack([position, velocity]))
+    return ndm.Oem(_header(ndm, spec, summary, now), [ndm.OemSegment(metadata, data)])
 
 
 def thrust_windows(summary, time_s):
@@ -130,14 +152,9 @@ def thrust_windows(summary, time_s):
     return [(arc['start_time_days'] * 86400.0, arc['end_time_days'] * 86400.0) for arc in arcs]
 
 
-def _rtn(profile):
-    return np.column_stack([profile['accel_r_m_s2'], profile['accel_t_m_s2'],
-                            profile['accel_n_m_s2']])
-
-
-def maneuver_lines(profile, start_s, end_s, constant_thrust_n=None):
+def maneuver_rows(profile, start_s, end_s, constant_thrust_n=None):
     """
-    Return the OCM maneuver lines of one thrust window (see MAN_COMPOSITION).
+    Return the OCM maneuver lines of one thrust window as rows of numbers (MAN_COMPOSITION).
 
     The lines start at `start_s` and at every sample of profile.csv inside the window; each
     lasts to the next line (the last one to `end_s`), with the sampled acceleration and
@@ -146,8 +163,14 @@ def maneuver_lines(profile, start_s, end_s, constant_thrust_n=None):
     coast on each side): the mass at a switch is the coast's, the last sample before the
     arc and the first after, and the acceleration at the start T/m along the direction
     interpolated there.
+
+    :return: (n, 6) array of TIME_RELATIVE, MAN_DURA, DELTA_MASS, ACC_X, ACC_Y, ACC_Z (the
+        ACC_INTERP column, ON, is added when the lines are written).
     """
-    time_s, mass_kg, accel = profile['time_s'], profile['mass_kg'], _rtn(profile)
+    import numpy as np
+    time_s, mass_kg = profile['time_s'], profile['mass_kg']
+    accel = np.column_stack([profile['accel_r_m_s2'], profile['accel_t_m_s2'],
+                             profile['accel_n_m_s2']])
     inside = np.flatnonzero((time_s > start_s) & (time_s < end_s))
     times = np.concatenate([[start_s], time_s[inside], [end_s]])
     if constant_thrust_n is None:
@@ -161,58 +184,88 @@ def maneuver_lines(profile, start_s, end_s, constant_thrust_n=None):
         first = np.array([np.interp(start_s, time_s, d) for d in direction.T])
         first *= constant_thrust_n / mass[0] / np.linalg.norm(first)
     values = np.vstack([first, accel[inside]]) / 1e3
-    rows = np.column_stack([times[:-1], np.diff(times), np.diff(mass), values])
-    return [' '.join(map(repr, row)) + ' ON' for row in rows.tolist()]
+    return np.column_stack([times[:-1], np.diff(times), np.diff(mass), values])
 
 
 def ocm_message(spec, summary, profile, epoch, now):
     """Build the OCM of a solution (the arguments of `message_texts`); return the Ocm."""
-    time_s = profile['time_s']
-    traj_lines = [' '.join(repr(value) for value in [t, *r, *v])
-                  for t, r, v in zip(*_samples(profile))]
-    traj = ocm.OcmTrajStateType(
+    import ccsds_ndm as ndm
+    time_s, position, velocity = _samples(profile)
+    traj_lines = [ndm.TrajLine(epoch=repr(t), values=[*r, *v])
+                  for t, r, v in zip(time_s.tolist(), position.tolist(), velocity.tolist())]
+    traj = ndm.OcmTrajState(
         comment=[FRAME_COMMENT], traj_id='TRAJ_1', traj_basis='PREDICTED',
         center_name=center_name(spec), traj_ref_frame=REF_FRAME, traj_type='CARTPV',
-        traj_units='[km,km,km,km/s,km/s,km/s]', traj_line=traj_lines)
+        traj_units='[km,km,km,km/s,km/s,km/s]', traj_lines=traj_lines)
     constant_thrust = 'thrust_arcs' in summary
     thrust_n = spec.spacecraft.thrust_n if constant_thrust else None
-    windows = thrust_windows(summary, time_s)
     maneuvers = []
-    for number, (start, end) in enumerate(windows, 1):
-        maneuvers.append(ocm.OcmManeuverParametersType(
+    for number, (start, end) in enumerate(thrust_windows(summary, time_s), 1):
+        lines = [ndm.ManLine(epoch=repr(row[0]), values=[repr(v) for v in row[1:]] + ['ON'])
+                 for row in maneuver_rows(profile, start, end, thrust_n).tolist()]
+        maneuvers.append(ndm.OcmManeuverParameters(
             comment=[MAN_COMMENT], man_id=f'ARC_{number:03d}' if constant_thrust else 'THRUST',
             man_basis='CANDIDATE', man_device_id='THRUSTER', man_ref_frame='RTN',
-            dc_type=ocm.ManDctype.CONTINUOUS, man_composition=MAN_COMPOSITION,
-            man_line=maneuver_lines(profile, start, end, thrust_n)))
-    phys = ocm.OcmPhysicalDescriptionType(
-        initial_wet_mass=common.MassType(value=spec.spacecraft.mass_kg),
-        max_thrust=None if thrust_n is None else common.ThrustType(value=thrust_n))
-    metadata = ocm.OcmMetadata(
+            dc_type='CONTINUOUS', man_composition=MAN_COMPOSITION, man_lines=lines))
+    data = ndm.OcmData()
+    data.traj = [traj]
+    data.phys = ndm.OcmPhysicalDescription(initial_wet_mass=spec.spacecraft.mass_kg,
+                                           max_thrust=thrust_n)
+    data.man = maneuvers
+    metadata = ndm.OcmMetadata(
         comment=[EPOCH_COMMENT], object_name=spec.name, time_system=TIME_SYSTEM,
         epoch_tzero=format_epoch(epoch), start_time=format_epoch(epoch, time_s[0]),
         stop_time=format_epoch(epoch, time_s[-1]))
-    return Ocm(header=_header(spec, now), body=ocm.OcmBody(segment=ocm.OcmSegment(
-        metadata=metadata, data=ocm.OcmData(traj=[traj], phys=phys, man=maneuvers))))
+    return ndm.Ocm(_header(ndm, spec, summary, now), ndm.OcmSegment(metadata, data))
 
 
 def message_texts(spec, summary, profile, epoch=DEFAULT_EPOCH, now=None):
     """
-    Return [(OEM_FILE, KVN text), (OCM_FILE, XML text)] of a solution.
+    Return [(file name, text)] of the CCSDS messages, in the order of `file_names.CCSDS_FILES`.
+
+    Each message is validated by ccsds-ndm-py before it is formatted, formatted by it with
+    its own checks, and each text parsed back by it (`read_text`).
 
     :param spec: the TransferSpec.
-    :param summary: `Solution.summary()` (summary.json), for the thrust arcs.
+    :param summary: `Solution.summary()` (summary.json): what the header says, thrust arcs.
     :param profile: the columns of profile.csv (a dict or a `storage.Table`).
     :param epoch: departure epoch (datetime, TT).
     :param now: creation date (default: the current UTC time).
+    :raise MessageError: when the library finds a message invalid.
     """
+    import ccsds_ndm as ndm
     now = now or datetime.datetime.now(datetime.timezone.utc)
-    io = NdmIo()
-    return [(OEM_FILE, io.to_string(oem_message(spec, profile, epoch, now),
-                                    NDMFileFormats.KVN)),
-            (OCM_FILE, io.to_string(ocm_message(spec, summary, profile, epoch, now),
-                                    NDMFileFormats.XML))]
+    messages = {'oem': oem_message(spec, summary, profile, epoch, now),
+                'ocm': ocm_message(spec, summary, profile, epoch, now)}
+    for kind, message in messages.items():
+        problems = message.validate()
+        if problems:
+            raise MessageError(f'{kind.upper()} of {spec.name}: ' + '; '.join(problems))
+    texts = []
+    for name, kind, form in file_names.CCSDS_FILES:
+        try:
+            text = messages[kind].to_str(form, validate=True)
+        except (ValueError, ndm.NdmError) as error:
+            raise MessageError(f'{name}: {error}') from None
+        read_text(text, name)
+        texts.append((name, text))
+    return texts
+
+
+def read_text(text, name='message'):
+    """
+    Parse a message (KVN or XML) with ccsds-ndm-py; return its object (an Oem or an Ocm).
+
+    :raise MessageError: when the library cannot read it.
+    """
+    import ccsds_ndm as ndm
+    try:
+        return ndm.from_str(text)
+    except (ValueError, ndm.NdmError) as error:
+        raise MessageError(f'{name}: {error}') from None
 
 
 def read_message(path):
-    """Read an OEM or OCM file (KVN or XML) back with ccsds-ndm; return its object tree."""
-    return NdmIo().from_path(path)
+    """Read an OEM or OCM file (KVN or XML) with ccsds-ndm-py; return its object."""
+    import ccsds_ndm as ndm
+    return ndm.from_file(str(path))

@@ -39,6 +39,9 @@ RTOL = 1e-12
 ATOL = 1e-13
 """Absolute tolerance of the DOP853 re-propagation [canonical units: DU, DU/TU, m0]."""
 ELEMENT_NAMES = ('p', 'ex', 'ey', 'ix', 'iy')
+PASS_TOLERANCE = 1e-6
+"""Largest terminal element error [canonical: DU for p] of a certificate that passes: the
+verdict of `Certificate.passes()` and of the summary's `certificate_passes`."""
 
 
 @dataclass(frozen=True)
@@ -101,8 +104,8 @@ class Certificate:
     final_mee: np.ndarray
     evaluations: int
 
-    def passes(self, element_tolerance, longitude_tolerance_rad=None):
-        """Tell whether the terminal errors are within the given tolerances."""
+    def passes(self, element_tolerance=PASS_TOLERANCE, longitude_tolerance_rad=None):
+        """Tell whether the terminal errors are within the tolerances (PASS_TOLERANCE)."""
         ok = self.max_element_error <= element_tolerance
         if longitude_tolerance_rad is not None:
             ok = ok and abs(self.longitude_error_rad) <= longitude_tolerance_rad
@@ -117,6 +120,8 @@ class Certificate:
             'final_time_s': float(self.final_time_s),
             'final_mass_kg': None if self.final_mass_kg is None else float(self.final_mass_kg),
             'evaluations': int(self.evaluations),
+            'tolerance': PASS_TOLERANCE,
+            'passes': self.passes(),
         }
 
 

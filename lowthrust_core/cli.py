@@ -31,25 +31,32 @@ on stderr); 2 invalid specification or usage (the field named on stderr); 3 the 
 (the reason on stderr); 130 interrupted (Ctrl-C cancels the running solve); 141 the reader
 of stdout closed it (a pipe into `head`), quietly.
 
-Solution files (`storage`): `solve --save DIR` also writes summary.json, profile.csv,
-spec.yaml, costates.json (switching.csv for fuel-optimal) and the CCSDS messages
-trajectory.oem and trajectory.ocm.xml (`ccsds`; departure at `--epoch`, TT, default
-J2000.0) into DIR, replacing DIR whole (crash-safe, see `atomic`), and with `--plots`
-the figures of `plots`; `solve --warm-start DIR` starts from the costates saved in DIR.
+Solution files (`storage`): `solve --save DIR` also writes the files of
+`file_names.SOLUTION_FILES` (summary.json, profile.csv, spec.yaml, costates.json,
+switching.csv for fuel-optimal, and the CCSDS OEM and OCM in KVN and XML, `ccsds`, departure
+at `--epoch`, TT, default J2000.0) into DIR, replacing DIR whole (crash-safe, see `atomic`),
+and with `--plots` the figures of `plots`; `solve --warm-start DIR` starts from the
+costates saved in DIR.
 `load DIR` prints the saved summary (`--json`: summary.json on one line; `--certify`: also
 flies the control of profile.csv to the target; `--export`: writes the CCSDS messages
 into DIR again, for example at another `--epoch`); `plot DIR` writes the PNG figures into DIR.
 Both exit 0, or 2 when DIR is not a readable solution directory (3 when it cannot be written).
+
+Help texts are built from the tables of the code (`sweep_files.PARAMETERS`,
+`file_names.SOLUTION_FILES`). The modules that solve, read files or draw are imported by the
+commands that use them, not with this module: `lowthrust --help` imports no numpy.
 """
 
 import argparse
 import json
+import math
 import os
 import signal
 import sys
 import time
 
-from . import ccsds, progress_bar, replay, solver, spec as spec_module, storage
+from . import ccsds, file_names, progress_bar
+from .sweep_files import PARAMETERS as SWEEP_PARAMETERS
 
 EXIT_CONVERGED = 0
 EXIT_NOT_CONVERGED = 1
@@ -66,7 +73,7 @@ SUMMARY_ROWS = (
     ('status', 'status', '{}'),
     ('message', 'message', '{}'),
     ('max_residual', 'max residual [canonical]', '{:.3e}'),
-    ('revolutions', 'revolutions', '{:g}'),
+    ('revolutions', 'revolutions flown', '{:.6g}'),
     ('time_of_flight_days', 'time of flight [days]', '{:.6f}'),
     ('energy_cost_m2_s3', 'energy cost J1 [m^2/s^3]', '{:.9g}'),
     ('max_acceleration_m_s2', 'max acceleration [m/s^2]', '{:.6e}'),
@@ -80,8 +87,13 @@ SUMMARY_ROWS = (
 """Rows of the human-readable summary: (summary key, label, format)."""
 
 
-def format_summary(summary):
-    """Render a summary dict as aligned 'label: value' lines (None shown as 'n/a')."""
+def format_summary(summary, spec=None):
+    """
+    Render a summary dict as aligned 'label: value' lines (None shown as 'n/a').
+
+    The rows of SUMMARY_ROWS, then those of `outcome_rows` (`spec`, the TransferSpec solved,
+    gives the guess of a free range).
+    """
     width = max(len(label) for _, label, _ in SUMMARY_ROWS)
     lines = []
     for key, label, form in SUMMARY_ROWS:
@@ -90,11 +102,68 @@ def format_summary(summary):
         value = summary[key]
         text = 'n/a' if value is None else form.format(value)
         lines.append(f'{label:<{width}}  {text}')
+    lines.extend(f'{label:<{width}}  {text}' for label, text in outcome_rows(summary, spec))
     for stage in summary.get('stages') or ():
         lines.append(f'{"stage " + str(stage.get("stage")):<{width}}  '
                      f'{stage.get("status")}, tau {stage.get("tau")}, '
                      f'{stage.get("steps")} steps, {stage.get("propagations")} propagations')
     return '\n'.join(lines)
+
+
+def certificate_text(summary):
+    """
+    Return the certificate's row: the largest terminal element error and its verdict.
+
+    `certificate 2.1e-08 (passes 1e-06)`, the threshold `certificate.PASS_TOLERANCE` as the
+    summary states it, then the arrival longitude error; why there is none otherwise.
+    """
+    found = summary.get('certificate')
+    if not found:
+        return ('none: solve certifies converged constant-thrust solutions'
+                if summary.get('converged') else 'none: not converged')
+    verdict = 'passes' if summary.get('certificate_passes') else 'fails'
+    return (f'{found["max_element_error"]:.1e} ({verdict} {found["tolerance"]:g}), '
+            f'longitude error {found["longitude_error_rad"]:.1e} rad')
+
+
+def search_text(search):
+    """Return the revolution search's row: the troughs it met, the best, the range walked."""
+    minima = search.get('minima') or []
+    cost_key = 'final_mass_kg' if any('final_mass_kg' in m for m in minima) \
+        else 'energy_cost_m2_s3'
+    unit = 'kg' if cost_key == 'final_mass_kg' else 'm^2/s^3'
+    text = f'{len(minima)} trough{"" if len(minima) == 1 else "s"} met'
+    if minima:
+        pick = max if cost_key == 'final_mass_kg' else min
+        best = pick(minima, key=lambda m: m.get(cost_key, math.nan))
+        text += f', best {best["revolutions"]:.6g} rev ({best.get(cost_key, math.nan):.9g} {unit})'
+    walked = search.get('walked_revolutions')
+    if walked:
+        text += f'; walked {min(walked):.6g} to {max(walked):.6g} rev'
+    return text
+
+
+def outcome_rows(summary, spec=None):
+    """
+    Return the (label, text) rows that say how the solve went beyond the numbers.
+
+    The guess of a free range (from `spec`), the thrust arcs (constant thrust), the
+    certificate with its verdict and the revolution search's outcome
+    (`summary['revolution_search']`).
+    """
+    rows = []
+    if spec is not None and spec.angular_range == 'free':
+        guess = getattr(spec, 'revolutions', None)
+        rows.append(('revolutions guessed', 'none' if guess is None else f'{guess:g} '
+                     '(free range: the solver chose the range flown)'))
+    if 'thrust_arc_count' in summary:
+        rows.append(('thrust arcs', f'{summary["thrust_arc_count"]}'))
+    if spec is None or spec.problem != 'power_limited' or summary.get('certificate'):
+        rows.append(('certificate', certificate_text(summary)))
+    search = summary.get('revolution_search')
+    if isinstance(search, dict):
+        rows.append(('revolution search', search_text(search)))
+    return rows
 
 
 class ProgressPrinter:
@@ -156,6 +225,7 @@ def report_invalid(error, path, stderr):
 
 def run_solve(args, stdout, stderr):
     """Handle `solve`: load, solve, print; return the exit status."""
+    from . import solver, spec as spec_module, storage
     try:
         spec = spec_module.load(args.file, args.overrides)
     except spec_module.SpecError as error:
@@ -194,7 +264,7 @@ def run_solve(args, stdout, stderr):
     if args.json:
         print(json.dumps(summary, allow_nan=False), file=stdout)
     else:
-        print(format_summary(summary), file=stdout)
+        print(format_summary(summary, spec), file=stdout)
     if args.save is not None:
         failed = save_solution(solution, summary, args, epoch, stdout, stderr)
         if failed is not None:
@@ -211,9 +281,13 @@ def run_solve(args, stdout, stderr):
 
 def add_solve_command(subparsers):
     """Register the `solve` command."""
+    width = max(len(name) for name, _ in file_names.SOLUTION_FILES)
     parser = subparsers.add_parser(
         'solve', help='solve a transfer specification (YAML) and print its summary',
-        description='Solve the transfer of a YAML specification and print its summary.')
+        description='Solve the transfer of a YAML specification and print its summary.',
+        epilog='files of --save DIR:\n' + '\n'.join(
+            f'  {name:<{width}}  {what}' for name, what in file_names.SOLUTION_FILES),
+        formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('file', metavar='FILE.yaml', help='transfer specification')
     parser.add_argument('--set', dest='overrides', action='append', default=[],
                         metavar='key.path=value',
@@ -225,9 +299,8 @@ def add_solve_command(subparsers):
     parser.add_argument('--quiet', action='store_true',
                         help='no progress lines on stderr')
     parser.add_argument('--save', metavar='DIR', default=None,
-                        help='write the solution files (summary.json, profile.csv, spec.yaml, '
-                             'costates.json, trajectory.oem, trajectory.ocm.xml) into DIR '
-                             '(DIR is replaced whole)')
+                        help='write the solution files into DIR (DIR is replaced whole): '
+                             + ', '.join(name for name, _ in file_names.SOLUTION_FILES))
     parser.add_argument('--plots', action='store_true',
                         help='with --save: also write the PNG figures into DIR')
     add_epoch_option(parser, 'with --save: ')
@@ -238,17 +311,17 @@ def add_solve_command(subparsers):
 
 def run_sweep(args, stdout, stderr):
     """Handle `sweep`: solve a family along one parameter; return the exit status."""
-    from . import sweep
-    parameter, text = next((name, getattr(args, name)) for name in sweep.PARAMETERS
+    from . import spec as spec_module, sweep
+    parameter, text = next((name, getattr(args, name)) for name in SWEEP_PARAMETERS
                            if getattr(args, name) is not None)
     try:
         values = sweep.parse_range(text)
         # The base carries the first member's value: a spec may need the swept key (a free
         # range and a free longitude are valid only with a fixed flight time).
-        first = f'{sweep.PARAMETERS[parameter][0]}={values[0]!r}'
+        first = f'{SWEEP_PARAMETERS[parameter][0]}={values[0]!r}'
         spec = spec_module.load(args.file, list(args.overrides) + [first])
         for value in values:
-            spec_module.parse(sweep.member_dict(spec.as_dict(), sweep.PARAMETERS[parameter][0],
+            spec_module.parse(sweep.member_dict(spec.as_dict(), SWEEP_PARAMETERS[parameter][0],
                                                 value))
     except spec_module.SpecError as error:
         return report_invalid(error, args.file, stderr)
@@ -315,21 +388,20 @@ def run_sweep(args, stdout, stderr):
 
 def add_sweep_command(subparsers):
     """Register the `sweep` command."""
+    labels = [label for _, label in SWEEP_PARAMETERS.values()]
     parser = subparsers.add_parser(
-        'sweep', help='solve a family of transfers along revolutions, thrust or Isp',
+        'sweep', help='solve a family of transfers along ' + ', '.join(labels[:-1])
+        + ' or ' + labels[-1],
         description='Solve a family of transfers by natural-parameter continuation (each '
                     'converged member warm-starts the next; the step is halved when one '
                     'fails) and write a CSV, the costates (JSON lines) and a plot. A re-run '
                     'with the same output resumes.')
     parser.add_argument('file', metavar='FILE.yaml', help='transfer specification')
     swept = parser.add_mutually_exclusive_group(required=True)
-    for name, flag, what in (('revolutions', '--revolutions', 'revolutions'),
-                             ('thrust_n', '--thrust-n', 'spacecraft.thrust_n [N]'),
-                             ('isp_s', '--isp-s', 'spacecraft.isp_s [s]'),
-                             ('time_of_flight_days', '--time-of-flight-days',
-                              'time_of_flight_days (a fixed flight time)')):
-        swept.add_argument(flag, dest=name, metavar='START:STOP:STEP',
-                           help=f'sweep {what}; STOP included when on the grid; or V1,V2,...')
+    for name, (key, label) in SWEEP_PARAMETERS.items():
+        swept.add_argument('--' + name.replace('_', '-'), dest=name, metavar='START:STOP:STEP',
+                           help=f'sweep {key}, the {label}; STOP included when on the grid; '
+                                'or V1,V2,...')
     parser.add_argument('--set', dest='overrides', action='append', default=[],
                         metavar='key.path=value',
                         help='override one key of the specification (as for solve)')
@@ -358,8 +430,8 @@ def add_sweep_command(subparsers):
 def add_epoch_option(parser, prefix):
     """Add --epoch, the departure epoch of the CCSDS messages."""
     parser.add_argument('--epoch', metavar='ISO', default=None,
-                        help=f'{prefix}departure epoch of trajectory.oem and '
-                             'trajectory.ocm.xml, YYYY-MM-DDTHH:MM:SS[.ffffff] in TT (default '
+                        help=f'{prefix}departure epoch of the CCSDS messages, '
+                             'YYYY-MM-DDTHH:MM:SS[.ffffff] in TT (default '
                              f'{ccsds.format_epoch(ccsds.DEFAULT_EPOCH)}, J2000.0)')
 
 
@@ -376,7 +448,9 @@ def read_epoch(args, stderr):
 
 def save_solution(solution, summary, args, epoch, stdout, stderr):
     """Write the files (and figures) of `solve --save`; return EXIT_FAILED if that fails."""
-    from . import plots  # matplotlib is imported only when figures are drawn
+    from . import storage
+    if args.plots:
+        from . import plots  # matplotlib is imported only when figures are drawn
     try:
         directory = storage.save(solution, args.save, summary=summary, epoch=epoch)
         if args.plots:
@@ -396,6 +470,7 @@ def save_solution(solution, summary, args, epoch, stdout, stderr):
 
 def _load_saved(directory, stderr):
     """Read a solution directory for `load` and `plot`; None (and a reason on stderr) if not."""
+    from . import storage
     try:
         return storage.load(directory)
     except (OSError, storage.SolutionFileError) as error:
@@ -406,6 +481,7 @@ def _load_saved(directory, stderr):
 
 def run_load(args, stdout, stderr):
     """Handle `load`: read a solution directory and print its summary; return the exit status."""
+    from . import replay, storage
     if args.epoch is not None and not args.export:
         print('error: --epoch needs --export', file=stderr)
         return EXIT_INVALID
@@ -431,7 +507,7 @@ def run_load(args, stdout, stderr):
             summary['profile_certificate'] = flown
         print(json.dumps(storage.json_ready(summary), allow_nan=False), file=stdout)
         return EXIT_CONVERGED
-    print(format_summary(summary), file=stdout)
+    print(format_summary(summary, saved.spec), file=stdout)
     profile = saved.profile
     width = max(len(label) for _, label, _ in SUMMARY_ROWS)
     rows = [('directory', str(saved.directory)),
@@ -476,7 +552,8 @@ def add_load_command(subparsers):
                         help='fly the control of profile.csv to the target and report the '
                              'terminal errors')
     parser.add_argument('--export', action='store_true',
-                        help='write trajectory.oem and trajectory.ocm.xml (CCSDS) into DIR')
+                        help='write the CCSDS messages into DIR again: ' + ', '.join(
+                            name for name, _, _ in file_names.CCSDS_FILES))
     add_epoch_option(parser, 'with --export: ')
     parser.set_defaults(handler=run_load)
 

@@ -56,8 +56,25 @@ TARGET_COLOR = 'tab:green'
 FAILED_COLOR = 'tab:red'
 
 
-def _title(spec):
-    return f'{spec.name}: {spec.problem}, {spec.revolutions:g} revolutions'
+def figure_title(saved):
+    """
+    Return the first title line of a solution's figures: what was flown, from its summary.
+
+    Name, problem, the revolutions flown (`summary['revolutions']`: the optimised range of a
+    free one, then the guess it started from) and the time of flight.
+    """
+    spec, summary = saved.spec, saved.summary
+    free = ''
+    if spec.angular_range == 'free':
+        guess = getattr(spec, 'revolutions', None)
+        free = ' (free range' + ('' if guess is None else f', guess {guess:g}') + ')'
+    return (f'{spec.name}: {spec.problem}, {summary["revolutions"]:.6g} revolutions flown'
+            f'{free}, {summary["time_of_flight_days"]:.2f} days')
+
+
+def flown_revolutions(saved):
+    """Return the revolutions of the saved transfer, from its profile (the range flown)."""
+    return float(saved.profile.revolutions[-1])
 
 
 def _new_figure(width, height):
@@ -136,9 +153,9 @@ def control_figure(saved):
     Long transfers get two zoom columns (the first and the last ZOOM_REVOLUTIONS), where the
     steering law of single revolutions can be read.
     """
-    profile, spec = saved.profile, saved.spec
+    profile = saved.profile
     revs = profile.revolutions
-    windows = _zoom_windows(spec.revolutions)
+    windows = _zoom_windows(flown_revolutions(saved))
     figure = _new_figure(10 + 2.6 * len(windows), 7.5)
     grid = np.atleast_2d(figure.subplots(
         3, 1 + len(windows), sharey='row', squeeze=False,
@@ -187,7 +204,7 @@ def control_figure(saved):
     grid[1, 0].set_title('pitch: in the orbit plane from the transverse axis toward the radial '
                          'one, in [-90, 270); yaw: toward the orbit normal',
                          fontsize=FONT_SIZE)
-    figure.suptitle(_title(spec) + ': control', fontsize=FONT_SIZE + 2)
+    figure.suptitle(figure_title(saved) + ': control', fontsize=FONT_SIZE + 2)
     return figure
 
 
@@ -224,7 +241,7 @@ def apsides_figure(saved):
     axes.set_ylim(0.0, None)
     axes.legend(fontsize=FONT_SIZE, loc='best', framealpha=0.9)
     _style(axes)
-    figure.suptitle(_title(spec) + ': apsides and semi-major axis (osculating)',
+    figure.suptitle(figure_title(saved) + ': apsides and semi-major axis (osculating)',
                     fontsize=FONT_SIZE + 2)
     return figure
 
@@ -249,7 +266,8 @@ def eccentricity_inclination_figure(saved):
         axes.set_ylim(bottom=min(0.0, axes.get_ylim()[0]))
         axes.legend(fontsize=FONT_SIZE, loc='upper right', framealpha=0.9)
         _style(axes)
-    figure.suptitle(_title(spec) + ': eccentricity and inclination', fontsize=FONT_SIZE + 2)
+    figure.suptitle(figure_title(saved) + ': eccentricity and inclination',
+                    fontsize=FONT_SIZE + 2)
     return figure
 
 
@@ -266,7 +284,7 @@ def switching_figure(saved):
     """Draw figure (d): switching function S against s and K (constant thrust), else None."""
     if not saved.constant_thrust:
         return None
-    profile, spec = saved.profile, saved.spec
+    profile = saved.profile
     column = storage.SWITCHING_COLUMN
     panels = 2 if saved.switching is not None else 1
     figure = _new_figure(10, 3.3 * panels + 0.8)
@@ -296,7 +314,7 @@ def switching_figure(saved):
     for axes in axes_list:
         axes.axhline(0.0, color='gray', linewidth=0.8)
         _style(axes)
-    figure.suptitle(_title(spec) + ': switching function S (canonical units)',
+    figure.suptitle(figure_title(saved) + ': switching function S (canonical units)',
                     fontsize=FONT_SIZE + 2)
     return figure
 
@@ -353,10 +371,11 @@ def projections_figure(saved):
     position = profile.position_m / 1e6
     on = thrust_mask(saved)
     thrust, coast = split_arcs(on, position)
-    stride, drawn = revolution_stride(profile.revolutions, spec.revolutions)
+    revolutions = flown_revolutions(saved)
+    stride, drawn = revolution_stride(profile.revolutions, revolutions)
     thrust[~drawn], coast[~drawn] = np.nan, np.nan
     target = target_orbit_m(spec) / 1e6
-    width = 0.6 if stride == 1 and spec.revolutions <= 20 else 0.35
+    width = 0.6 if stride == 1 and revolutions <= 20 else 0.35
     body = spec.body_radius_km / 1e3
     reach = 1.05 * max(np.max(np.abs(position[:, :2])), np.max(np.abs(target[:, :2])))
     height = 1.15 * max(np.max(np.abs(position[:, 2])), np.max(np.abs(target[:, 2])), body)
@@ -395,7 +414,7 @@ def projections_figure(saved):
     kind = ('continuous thrust (power-limited)' if not saved.constant_thrust
             else 'thrust arcs solid, coasts dashed')
     subset = '' if stride == 1 else f'; every {_ordinal(stride)} revolution and the last drawn'
-    figure.suptitle(f'{_title(spec)}\ntrajectory in the inertial frame to scale, {kind}'
+    figure.suptitle(f'{figure_title(saved)}\ntrajectory in the inertial frame to scale, {kind}'
                     f'{subset}', fontsize=FONT_SIZE + 2)
     return figure
 

@@ -115,6 +115,9 @@ class Solution:
             summary['time_costate'] = float(self.trajectory.time_costate)
         if self.certificate is not None:
             summary['certificate'] = self.certificate
+        # The certificate's verdict (`certificate.Certificate.passes`), None when not certified.
+        summary['certificate_passes'] = (None if self.certificate is None
+                                         else self.certificate.get('passes'))
         bounds = self.trajectory.thrust_arcs()
         if bounds is not None:
             arcs = self.thrust_arcs(bounds)

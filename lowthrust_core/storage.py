@@ -1,7 +1,8 @@
 """
 Solution files: write a Solution to a directory, read it back, warm-start from it.
 
-A solution directory holds (`save` writes, `load` reads):
+A solution directory holds (`save` writes, `load` reads; `file_names.SOLUTION_FILES` is the
+list, which `solve --help` prints):
 
 - `summary.json`: `Solution.summary()`, the JSON of `solve --json` (non-finite numbers null).
 - `profile.csv`: the transfer history sampled uniformly in K (PROFILE_STEP_DEG), one row per
@@ -13,9 +14,10 @@ A solution directory holds (`save` writes, `load` reads):
 - `switching.csv` (fuel-optimal only): S, throttle and K sampled uniformly in the
   regularised variable s of the solver (`ConstantThrustTrajectory.sample_in_s`).
 - `spec.yaml`: the request, `TransferSpec.as_dict()` (reads back with `lowthrust_core.load`).
-- `trajectory.oem` and `trajectory.ocm.xml`: the CCSDS orbit ephemeris and orbit
-  comprehensive messages of the profile (states, thrust arcs, acceleration and mass; see
-  `ccsds` for the frame and the epoch convention).
+- `trajectory.oem`, `trajectory.oem.xml`, `trajectory.ocm` and `trajectory.ocm.xml`: the
+  CCSDS orbit ephemeris and orbit comprehensive messages of the profile in KVN and XML
+  (states, thrust arcs, acceleration and mass; see `ccsds` for the frame and the epoch
+  convention).
 - `costates.json`: the initial costates (canonical units, solver scaling) with the problem,
   the outcome of the solve and the canonical units, everything `lc.solve(spec,
   initial_costates=...)` needs to restart.
@@ -34,7 +36,8 @@ import pathlib
 import numpy as np
 import yaml
 
-from . import atomic, ccsds, dynamics, spec as spec_module
+from . import atomic, ccsds, dynamics, file_names, spec as spec_module
+from .file_names import COSTATES_FILE, PROFILE_FILE, SPEC_FILE, SUMMARY_FILE, SWITCHING_FILE
 from .profile import Columns
 
 FORMAT = 'lowthrust-solution'
@@ -45,12 +48,6 @@ PROFILE_STEP_DEG = 1.0
 """Sampling step of profile.csv [deg of K]: 360 samples per revolution, like the certificate."""
 SWITCHING_SAMPLES_PER_REVOLUTION = 360
 """Samples of switching.csv per revolution of K, uniform in s."""
-
-SUMMARY_FILE = 'summary.json'
-PROFILE_FILE = 'profile.csv'
-SWITCHING_FILE = 'switching.csv'
-SPEC_FILE = 'spec.yaml'
-COSTATES_FILE = 'costates.json'
 
 PROFILE_UNITS = {
     'time_s': 's', 'time_days': 'day', 'k_rad': 'rad', 'revolutions': '1',
@@ -221,11 +218,13 @@ def switching_columns(solution, samples_per_revolution=SWITCHING_SAMPLES_PER_REV
     :return: dict column name -> (n,) array in the order of SWITCHING_UNITS, or None when the
         solution has no regularised variable (power-limited, minimum-time).
     """
-    count = max(2, int(math.ceil(samples_per_revolution * solution.spec.revolutions)) + 1)
+    geometry = solution.trajectory.geometry  # the range flown (a free range's optimised one)
+    revolutions = (geometry.kf - geometry.k0) / (2.0 * math.pi)
+    count = max(2, int(math.ceil(samples_per_revolution * revolutions)) + 1)
     samples = solution.trajectory.sample_in_s(count)
     if samples is None:
         return None
-    k0 = solution.trajectory.geometry.k0
+    k0 = geometry.k0
     return {'s_canonical': samples['s'], 'k_rad': samples['k'],
             'revolutions': (samples['k'] - k0) / (2.0 * math.pi),
             SWITCHING_COLUMN: samples['switching'], 'throttle': samples['throttle']}
@@ -334,21 +333,21 @@ def save(solution, directory, summary=None, step_deg=PROFILE_STEP_DEG,
 
 def solution_texts(solution, summary=None, step_deg=PROFILE_STEP_DEG,
                    epoch=ccsds.DEFAULT_EPOCH):
-    """Return [(file name, text)] of a solution directory, costates.json last."""
+    """Return [(file name, text)] of a solution directory in the order of SOLUTION_FILES."""
     summary = json_ready(solution.summary() if summary is None else summary)
     profile = profile_columns(solution, step_deg)
-    texts = [
-        (SPEC_FILE, yaml.safe_dump(json_ready(solution.spec.as_dict()), sort_keys=False)),
-        (SUMMARY_FILE, json.dumps(summary, indent=1, allow_nan=False) + '\n'),
-        (PROFILE_FILE, format_csv(profile)),
-    ]
+    texts = {
+        SPEC_FILE: yaml.safe_dump(json_ready(solution.spec.as_dict()), sort_keys=False),
+        SUMMARY_FILE: json.dumps(summary, indent=1, allow_nan=False) + '\n',
+        PROFILE_FILE: format_csv(profile),
+        **dict(ccsds.message_texts(solution.spec, summary, profile, epoch)),
+        COSTATES_FILE: json.dumps(json_ready(restart_record(solution)), indent=1,
+                                  allow_nan=False) + '\n',
+    }
     switching = switching_columns(solution)
     if switching is not None:
-        texts.append((SWITCHING_FILE, format_csv(switching)))
-    texts.extend(ccsds.message_texts(solution.spec, summary, profile, epoch))
-    texts.append((COSTATES_FILE, json.dumps(json_ready(restart_record(solution)), indent=1,
-                                            allow_nan=False) + '\n'))
-    return texts
+        texts[SWITCHING_FILE] = format_csv(switching)
+    return [(name, texts[name]) for name, _ in file_names.SOLUTION_FILES if name in texts]
 
 
 def _read_json(path):

@@ -42,15 +42,7 @@ import threading
 import time
 
 from . import solver, spec as spec_module
-from .sweep_files import member_row, SweepError, SweepFiles
-
-PARAMETERS = {
-    'revolutions': ('revolutions', 'revolutions'),
-    'thrust_n': ('spacecraft.thrust_n', 'thrust [N]'),
-    'isp_s': ('spacecraft.isp_s', 'specific impulse [s]'),
-    'time_of_flight_days': ('time_of_flight_days', 'fixed flight time [days]'),
-}
-"""Swept parameters: name (the CSV column) -> (dotted key of the specification, axis label)."""
+from .sweep_files import member_row, PARAMETERS, SweepError, SweepFiles
 
 MAX_HALVINGS = 4
 """Default number of times the step to a failing member is halved (down to 1/16)."""

@@ -21,6 +21,16 @@ import pathlib
 
 from . import atomic
 
+PARAMETERS = {
+    'revolutions': ('revolutions', 'revolutions'),
+    'thrust_n': ('spacecraft.thrust_n', 'thrust [N]'),
+    'isp_s': ('spacecraft.isp_s', 'specific impulse [s]'),
+    'time_of_flight_days': ('time_of_flight_days', 'fixed flight time [days]'),
+}
+"""Swept parameters: name (the CSV column, `--name` of `lowthrust sweep`) -> (dotted key of
+the specification, axis label). Here, below `sweep`, so that the command line's help reads it
+without importing the solver; `sweep.PARAMETERS` is this table."""
+
 RESULT_COLUMNS = (
     'converged', 'final_mass_kg', 'propellant_kg', 'time_of_flight_days', 'thrust_arcs',
     'wall_time_s', 'status', 'message', 'max_residual', 'propagations', 'solves',
