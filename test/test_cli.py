@@ -190,3 +190,65 @@ def test_a_closed_stdout_ends_quietly():
         shell=True, cwd=ROOT, capture_output=True, text=True, timeout=300,
         executable='/bin/bash')
     assert done.stderr.strip() == f'status {cli.EXIT_BROKEN_PIPE}', done.stderr
+
+
+HEAVY = ('numpy', 'scipy', 'heyoka', 'yaml', 'matplotlib', 'ccsds_ndm')
+"""Libraries that `lowthrust --help` must not import (docs/benchmarks.md, start-up)."""
+
+
+def imported_after(code):
+    """Run `code` in a fresh interpreter; return which of HEAVY it left in sys.modules."""
+    probe = (f'{code}\nimport sys\n'
+             f'print(" ".join(m for m in {HEAVY!r} if m in sys.modules))')
+    done = subprocess.run([sys.executable, '-c', probe], cwd=ROOT, capture_output=True,
+                          text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    return done.stdout.split()
+
+
+def test_help_imports_no_numerical_or_file_format_library():
+    code = ('import contextlib, io\nfrom lowthrust_core import cli\n'
+            'with contextlib.redirect_stdout(io.StringIO()):\n'
+            '    for command in ([], ["solve"], ["sweep"], ["load"], ["plot"]):\n'
+            '        try:\n'
+            '            cli.main([*command, "--help"])\n'
+            '        except SystemExit:\n'
+            '            pass')
+    assert imported_after(code) == []
+
+
+@pytest.mark.slow  # a solve in a new process
+def test_a_solve_without_save_imports_neither_ccsds_nor_matplotlib():
+    code = ('import io\nfrom lowthrust_core import cli\n'
+            f'assert cli.main(["solve", {SEED_20!r}, "--set", "revolutions=3", "--json"], '
+            'stdout=io.StringIO(), stderr=io.StringIO()) == 0')
+    loaded = imported_after(code)
+    assert 'heyoka' in loaded and 'numpy' in loaded  # the probe sees what a solve needs
+    assert 'ccsds_ndm' not in loaded and 'matplotlib' not in loaded, loaded
+
+
+def test_the_certificate_verdict_is_against_the_stated_threshold():
+    from lowthrust_core import certificate
+    import numpy as np
+    tolerance = certificate.PASS_TOLERANCE
+    for error, verdict in ((0.5 * tolerance, True), (tolerance, True), (2.0 * tolerance, False)):
+        found = certificate.Certificate({'p': error}, error, 1e-3, 1.0, None, np.zeros(6), 1)
+        record = found.as_dict()
+        assert found.passes() is verdict and record['passes'] is verdict
+        assert record['tolerance'] == tolerance
+        summary = {'converged': True, 'certificate': record, 'certificate_passes': verdict}
+        text = cli.certificate_text(summary)
+        assert text.startswith(f'{error:.1e} ({"passes" if verdict else "fails"} '
+                               f'{tolerance:g}), longitude error 1.0e-03 rad'), text
+    assert cli.certificate_text({'converged': False}) == 'none: not converged'
+
+
+def test_the_revolution_search_row_names_the_best_trough():
+    minima = [{'revolutions': 70.25, 'final_mass_kg': 885.1},
+              {'revolutions': 71.75, 'final_mass_kg': 885.368779}]
+    text = cli.search_text({'walked_revolutions': [69.0, 73.5], 'minima': minima})
+    assert text == '2 troughs met, best 71.75 rev (885.368779 kg); walked 69 to 73.5 rev'
+    energy = [{'revolutions': 3.7, 'energy_cost_m2_s3': 5.2}, {'revolutions': 4.7,
+                                                               'energy_cost_m2_s3': 5.9}]
+    assert 'best 3.7 rev (5.2 m^2/s^3)' in cli.search_text({'minima': energy})
+    assert cli.search_text({'minima': []}) == '0 troughs met'

@@ -10,6 +10,8 @@ warm-started from a saved solution converges in at most 3 Newton steps. Figures 
 headless and the CLI is run as a subprocess without a display.
 """
 
+import contextlib
+import io
 import json
 import os
 import pathlib
@@ -17,7 +19,8 @@ import subprocess
 import sys
 
 import lowthrust_core as lc
-from lowthrust_core import atomic, certificate, cli, continuation, plots, replay, storage
+from lowthrust_core import (atomic, ccsds, certificate, cli, continuation, file_names, plots,
+                            replay, storage, sweep_files)
 import numpy as np
 from numpy.testing import assert_allclose, assert_array_equal
 import pytest
@@ -27,6 +30,9 @@ OM_CASE = ('config/transfers/seed_om_20rev.yaml', ['revolutions=3'])
 OT_CASE = ('config/transfers/seed_ot_20rev.yaml', ['revolutions=5', 'spacecraft.thrust_n=4.0'])
 """A 3-revolution power-limited case A and a 5-revolution fuel-optimal case C with 4 N
 (four thrust arcs, about 8 s): short enough for the test suite."""
+FREE_CASE = (OT_CASE[0], OT_CASE[1] + ['angular_range=free'])
+"""The same fuel-optimal case over a free range: it flies 4.99933 revolutions from the
+guess 5, so a file that names the guess instead of the range flown is caught."""
 
 ISSUE_COLUMNS = ('time_s', 'time_days', 'k_rad', 'revolutions', 'pitch_deg', 'yaw_deg',
                  'throttle', 'acceleration_m_s2', 'mass_kg', 'p_m', 'ex', 'ey', 'ix', 'iy',
@@ -58,6 +64,104 @@ def om_saved(om_solution, tmp_path_factory):
 @pytest.fixture(scope='module')
 def ot_saved(ot_solution, tmp_path_factory):
     return storage.load(storage.save(ot_solution, tmp_path_factory.mktemp('ot')))
+
+
+@pytest.fixture(scope='module')
+def free_saved(tmp_path_factory):
+    solution = lc.solve(lc.load(ROOT / FREE_CASE[0], FREE_CASE[1]))
+    assert solution.converged, solution.message
+    return storage.load(storage.save(solution, tmp_path_factory.mktemp('free') / 'free',
+                                     epoch=ccsds.DEFAULT_EPOCH))
+
+
+def flown_phrase(saved):
+    """Return how the files name the range flown of a saved solution (from its summary)."""
+    return f'{saved.summary["revolutions"]:.6g} revolutions flown'
+
+
+@pytest.mark.slow
+def test_free_range_messages_name_the_range_flown(free_saved):
+    """Every CCSDS message says the revolutions flown, the flight time and the longitude."""
+    summary, spec = free_saved.summary, free_saved.spec
+    assert abs(summary['revolutions'] - spec.revolutions) > 1e-4  # the range moved
+    assert summary['revolutions'] == pytest.approx(free_saved.profile.revolutions[-1],
+                                                   rel=1e-12)
+    expected = [flown_phrase(free_saved), f'(free range, guess {spec.revolutions:g})',
+                f'time of flight {summary["time_of_flight_days"]:.6f} days',
+                f'arrival true longitude {summary["final_true_longitude_deg"] % 360:.6f} deg']
+    for name, _, _ in file_names.CCSDS_FILES:
+        comment = ccsds.read_message(free_saved.directory / name).header.comment[0]
+        for text in expected:
+            assert text in comment, (name, text, comment)
+        assert f', {spec.revolutions:g} revolutions' not in comment, (name, comment)
+    time_days = free_saved.profile.time_days[-1]
+    assert summary['time_of_flight_days'] == pytest.approx(time_days, rel=1e-12)
+
+
+@pytest.mark.slow
+def test_free_range_figures_and_switching_file_follow_the_range_flown(free_saved):
+    """Each figure's title names the range flown; switching.csv spans it."""
+    for name, build in plots.BUILDERS.items():
+        figure = build(free_saved)
+        title = figure.get_suptitle()
+        assert title.startswith(f'{free_saved.spec.name}: fuel_optimal, '
+                                f'{flown_phrase(free_saved)} (free range, guess 5), '
+                                f'{free_saved.summary["time_of_flight_days"]:.2f} days'), \
+            (name, title)
+    switching = free_saved.switching
+    assert switching.revolutions[-1] == pytest.approx(free_saved.summary['revolutions'],
+                                                      rel=1e-9)
+    assert len(switching) == int(np.ceil(360 * free_saved.summary['revolutions'])) + 1
+
+
+@pytest.mark.slow
+def test_readable_table_of_a_free_range_solve(free_saved):
+    """The table says the range flown, the guess, the arcs and the certificate's verdict."""
+    summary, spec = free_saved.summary, free_saved.spec
+    rows = dict(line.split('  ', 1) for line in cli.format_summary(summary, spec).splitlines())
+    rows = {label.strip(): text.strip() for label, text in rows.items()}
+    assert rows['revolutions flown'] == f'{summary["revolutions"]:.6g}'
+    assert rows['revolutions guessed'].startswith(f'{spec.revolutions:g} (free range')
+    assert rows['thrust arcs'] == str(len(summary['thrust_arcs'])) == '4'
+    found = summary['certificate']
+    verdict = found['max_element_error'] <= certificate.PASS_TOLERANCE
+    assert summary['certificate_passes'] is verdict is True
+    assert rows['certificate'].startswith(f'{found["max_element_error"]:.1e} (passes 1e-06)')
+
+
+def help_text(*command):
+    """Return the help that `lowthrust COMMAND --help` prints (run in this process)."""
+    stdout = io.StringIO()
+    with contextlib.redirect_stdout(stdout), pytest.raises(SystemExit):
+        cli.build_parser('lowthrust').parse_args([*command, '--help'])
+    return stdout.getvalue()
+
+
+@pytest.mark.slow
+def test_every_file_save_writes_is_named_in_the_help_and_the_docs(om_saved, ot_saved):
+    """The files written are those of file_names.SOLUTION_FILES, named by help and docs."""
+    written = {path.name for saved in (om_saved, ot_saved) for path in saved.directory.iterdir()}
+    listed = [name for name, _ in file_names.SOLUTION_FILES]
+    assert written == set(listed)
+    assert file_names.SWITCHING_FILE in written - {p.name for p in om_saved.directory.iterdir()}
+    usage = ' '.join(help_text('solve').split())
+    docs = (ROOT / 'docs' / 'files.md').read_text()
+    for name in listed:
+        assert name in usage and f'`{name}`' in docs, name
+    export = ' '.join(help_text('load').split())
+    for name, _, _ in file_names.CCSDS_FILES:
+        assert name in export, name
+
+
+def test_sweep_parameters_are_named_in_the_help_and_the_docs():
+    """`lowthrust --help`, `sweep --help` and docs/files.md name every swept parameter."""
+    top = ' '.join(help_text().split())
+    sweep_help = ' '.join(help_text('sweep').split())
+    outputs = (ROOT / 'docs' / 'files.md').read_text().split('## Sweep outputs', 1)[1]
+    for name, (key, label) in sweep_files.PARAMETERS.items():
+        assert label in top, label
+        assert f'--{name.replace("_", "-")}' in sweep_help and key in sweep_help, name
+        assert f'`{name}`' in outputs.split('\n\n', 2)[1], name
 
 
 @pytest.mark.slow
