@@ -48,6 +48,8 @@ commands that use them, not with this module: `lowthrust --help` imports no nump
 """
 
 import argparse
+import atexit
+import gc
 import json
 import math
 import os
@@ -592,6 +594,12 @@ def main(argv=None, stdout=None, stderr=None, prog='python -m lowthrust_core'):
     """
     stdout = sys.stdout if stdout is None else stdout
     stderr = sys.stderr if stderr is None else stderr
+    # The interpreter's exit collects the garbage of the whole heap, the solver's libraries
+    # included (heyoka loads sympy): 3.4 of the 3.7 s a process spent after its solve in one
+    # measurement (docs/benchmarks.md, start-up). Freezing the heap at exit skips that walk;
+    # nothing of lowthrust needs a finaliser to run then (files are written atomically).
+    atexit.unregister(gc.freeze)
+    atexit.register(gc.freeze)
     args = build_parser(prog).parse_args(argv)
     try:
         return args.handler(args, stdout, stderr)
