@@ -123,8 +123,11 @@ def certificate_text(summary):
     if not found:
         return ('none: solve certifies converged constant-thrust solutions'
                 if summary.get('converged') else 'none: not converged')
-    verdict = 'passes' if summary.get('certificate_passes') else 'fails'
-    return (f'{found["max_element_error"]:.1e} ({verdict} {found["tolerance"]:g}), '
+    if 'passes' in found:
+        verdict = f'{"passes" if found["passes"] else "fails"} {found["tolerance"]:g}'
+    else:  # a summary saved before the certificate had a verdict
+        verdict = 'no verdict recorded'
+    return (f'{found["max_element_error"]:.1e} ({verdict}), '
             f'longitude error {found["longitude_error_rad"]:.1e} rad')
 
 
@@ -595,9 +598,9 @@ def main(argv=None, stdout=None, stderr=None, prog='python -m lowthrust_core'):
     stdout = sys.stdout if stdout is None else stdout
     stderr = sys.stderr if stderr is None else stderr
     # The interpreter's exit collects the garbage of the whole heap, the solver's libraries
-    # included (heyoka loads sympy): 3.4 of the 3.7 s a process spent after its solve in one
-    # measurement (docs/benchmarks.md, start-up). Freezing the heap at exit skips that walk;
-    # nothing of lowthrust needs a finaliser to run then (files are written atomically).
+    # included (heyoka loads sympy when it is installed): 3.4 s after a solve at load 12,
+    # 0.8 s with the heap frozen first (docs/benchmarks.md, start-up). Nothing of lowthrust
+    # needs a finaliser to run then (files are written atomically and closed).
     atexit.unregister(gc.freeze)
     atexit.register(gc.freeze)
     args = build_parser(prog).parse_args(argv)

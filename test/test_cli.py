@@ -241,6 +241,8 @@ def test_the_certificate_verdict_is_against_the_stated_threshold():
         assert text.startswith(f'{error:.1e} ({"passes" if verdict else "fails"} '
                                f'{tolerance:g}), longitude error 1.0e-03 rad'), text
     assert cli.certificate_text({'converged': False}) == 'none: not converged'
+    del record['passes']  # as saved before the verdict existed
+    assert '(no verdict recorded)' in cli.certificate_text({'certificate': record})
 
 
 def test_the_revolution_search_row_names_the_best_trough():
