@@ -133,7 +133,10 @@ def certificate_text(summary):
 
 def search_text(search):
     """Return the revolution search's row: the troughs it met, the best, the range walked."""
-    minima = search.get('minima') or []
+    if 'minima' not in search:  # another record of the search: its plain values as they are
+        return ', '.join(f'{key} {value}' for key, value in search.items()
+                         if isinstance(value, (int, float, str)))
+    minima = search['minima'] or []
     cost_key = 'final_mass_kg' if any('final_mass_kg' in m for m in minima) \
         else 'energy_cost_m2_s3'
     unit = 'kg' if cost_key == 'final_mass_kg' else 'm^2/s^3'
