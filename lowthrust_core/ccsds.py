@@ -105,9 +105,13 @@ def solution_comment(spec, summary):
         guess = getattr(spec, 'revolutions', None)
         flown += ' (free range' + ('' if guess is None else f', guess {guess:g}') + ')'
     state = '' if summary.get('converged') else f' (not converged: {summary.get("status")})'
-    return (f'lowthrust solution {spec.name}: {spec.problem}{state}, {flown}, time of flight '
-            f'{summary["time_of_flight_days"]:.6f} days, arrival true longitude '
-            f'{summary["final_true_longitude_deg"] % 360.0:.6f} deg')
+    parts = [f'lowthrust solution {spec.name}: {spec.problem}{state}', flown]
+    if summary.get('time_of_flight_days') is not None:
+        parts.append(f'time of flight {summary["time_of_flight_days"]:.6f} days')
+    if summary.get('final_true_longitude_deg') is not None:  # absent from older summaries
+        parts.append(f'arrival true longitude {summary["final_true_longitude_deg"] % 360.0:.6f}'
+                     ' deg')
+    return ', '.join(parts)
 
 
 def _header(ndm, spec, summary, now):
