@@ -5,17 +5,40 @@ Reference of the fields: docs/ros-interfaces.md and the comments in
 lowthrust_interfaces/action/OptimiseTransfer.action. The typed result fields repeat keys of
 the summary JSON (`summary_json`); a number the summary leaves out or gives as null (the
 energy of a constant-thrust transfer) is NaN, a count it leaves out is 0.
+
+lowthrust_interfaces is optional: a workspace built without it (a plain `colcon build` of
+the repository in `src/`, whose crawl stops at the repository's own package.xml) still runs
+the node with the standard interfaces. `AVAILABLE` tells whether it was found; when not,
+`MISSING` says why and the message classes are None (`workspace.build_command` gives the
+command that builds it).
 """
 
 import json
 import math
 
-from lowthrust_interfaces.action import OptimiseTransfer
 from trajectory_msgs.msg import JointTrajectory
+
+try:
+    from lowthrust_interfaces.action import OptimiseTransfer
+    from lowthrust_interfaces.srv import PlanTransfer, ValidateTransfer
+except ImportError as error:  # Also a bare lowthrust_interfaces/ folder on sys.path.
+    OptimiseTransfer = PlanTransfer = ValidateTransfer = None
+    MISSING = f'{type(error).__name__}: {error}'
+else:
+    MISSING = None
+AVAILABLE = MISSING is None
+"""Whether the package lowthrust_interfaces (its generated Python modules) is installed."""
+
+TYPED_NAMES = ('~/optimise_transfer', '~/plan_transfer', '~/validate_transfer')
+"""The action and the two services that need lowthrust_interfaces."""
 
 NUMBER_FIELDS = ('final_mass_kg', 'propellant_kg', 'time_of_flight_days', 'revolutions',
                  'energy_cost_m2_s3', 'max_residual')
 """Result fields of type float64, named as the summary keys they repeat."""
+
+FEEDBACK_NUMBERS = ('revolutions', 'cost', 'best_revolutions', 'best_cost',
+                    'time_of_flight_days')
+"""Feedback fields of type float64 from the solver's progress detail (NaN when absent)."""
 
 
 def _number(values, key):
@@ -30,13 +53,20 @@ def feedback(progress):
     Build the feedback of one continuation step.
 
     :param progress: the worker's progress values: stage, tau [1], max_residual [canonical],
-        propagations (made so far in the solve), elapsed_s [s] (lowthrust_ros.worker).
+        propagations (made so far in the solve), elapsed_s [s], and what the solver's
+        globalisation says of where it is, each only when it says it: revolutions,
+        cost, cost_name, best_revolutions, best_cost, time_of_flight_days
+        (lowthrust_ros.worker, `lowthrust_core.solve`'s progress detail).
     """
-    return OptimiseTransfer.Feedback(
+    msg = OptimiseTransfer.Feedback(
         stage=str(progress.get('stage', '')), tau=float(progress['tau']),
         max_residual=float(progress['max_residual']),
         elapsed_s=float(progress['elapsed_s']),
-        propagations=int(progress['propagations']))
+        propagations=int(progress['propagations']),
+        cost_name=str(progress.get('cost_name') or ''))
+    for key in FEEDBACK_NUMBERS:
+        setattr(msg, key, _number(progress, key))
+    return msg
 
 
 def result(request_id, status, message, values, control=None, elements=None):
@@ -55,6 +85,9 @@ def result(request_id, status, message, values, control=None, elements=None):
     msg = OptimiseTransfer.Result(
         converged=values.get('converged') is True, status=status, message=message,
         request_id=request_id, thrust_arc_count=int(values.get('thrust_arc_count', 0)),
+        certificate_passes=values.get('certificate_passes') is True,
+        certificate_max_element_error=_number(values.get('certificate') or {},
+                                              'max_element_error'),
         summary_json=json.dumps(summary, default=float))
     for key in NUMBER_FIELDS:
         setattr(msg, key, _number(values, key))

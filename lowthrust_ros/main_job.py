@@ -23,8 +23,8 @@ import subprocess
 import sys
 
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
-from lowthrust_interfaces.action import OptimiseTransfer
-from lowthrust_ros import PACKAGE
+from lowthrust_ros import interfaces, PACKAGE, workspace
+from lowthrust_ros.interfaces import OptimiseTransfer
 from lowthrust_ros.request_client import new_request_id, OptimiserClient, solve
 import rclpy
 from rclpy.signals import SignalHandlerOptions
@@ -75,6 +75,9 @@ def main(argv=None):
     parser.add_argument('--timeout', type=float, default=600.0,
                         help='longest wait for the result [s] (default %(default)s)')
     args = parser.parse_args(argv)
+    if not interfaces.AVAILABLE:
+        print(f'main_job: {workspace.missing_interfaces_message()}', file=sys.stderr)
+        return 2
     command = [executable(), '--ros-args', '--params-file', params_file()]
     print('starting: ' + ' '.join(command), file=sys.stderr, flush=True)
     process = subprocess.Popen(command)

@@ -15,7 +15,9 @@ Run it (Jazzy), then poke it::
 Requests: the typed interfaces (docs/ros-interfaces.md) `~/optimise_transfer` (action),
 `~/plan_transfer` and `~/validate_transfer` carry the transfer in the request; the
 parameters + `~/optimise` Trigger path solves the node's configured transfer. One solve at
-a time: a request while one runs is refused at once, naming the running request.
+a time: a request while one runs is refused at once, naming the running request. Without
+the package lowthrust_interfaces the node serves all but the typed interfaces and says so
+once at start-up, with the command that builds the package (`workspace`).
 
 Concurrency: everything ROS runs in one SingleThreadedExecutor thread. The solve runs in a
 separate worker process (`worker.SolverWorker`); requests only hand it the transfer and
@@ -37,10 +39,9 @@ import uuid
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import lowthrust_core as lc
-from lowthrust_interfaces.action import OptimiseTransfer
-from lowthrust_interfaces.srv import PlanTransfer, ValidateTransfer
-from lowthrust_ros import conversions, interfaces, parameters
+from lowthrust_ros import conversions, interfaces, parameters, workspace
 from lowthrust_ros.conversions import LATCHED
+from lowthrust_ros.interfaces import OptimiseTransfer, PlanTransfer, ValidateTransfer
 from lowthrust_ros.worker import SolverWorker
 from nav_msgs.msg import Path
 from rcl_interfaces.msg import SetParametersResult
@@ -147,10 +148,14 @@ class OptimiserNode(Node):
         self._worker.start()
         self.create_service(Trigger, '~/optimise', self._on_optimise)
         self.create_service(Trigger, '~/cancel', self._on_cancel)
-        self.create_service(PlanTransfer, '~/plan_transfer', self._on_plan)
-        self.create_service(ValidateTransfer, '~/validate_transfer', self._on_validate)
-        self._action = ActionServer(self, OptimiseTransfer, '~/optimise_transfer',
-                                    self._execute_goal, cancel_callback=self._on_cancel_goal)
+        if interfaces.AVAILABLE:
+            self.create_service(PlanTransfer, '~/plan_transfer', self._on_plan)
+            self.create_service(ValidateTransfer, '~/validate_transfer', self._on_validate)
+            self._action = ActionServer(self, OptimiseTransfer, '~/optimise_transfer',
+                                        self._execute_goal,
+                                        cancel_callback=self._on_cancel_goal)
+        else:
+            self.get_logger().warning(workspace.missing_interfaces_message())
         self.create_timer(POLL_PERIOD_S, self._poll_worker)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
         problem = self._check_transfer()

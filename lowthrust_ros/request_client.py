@@ -8,7 +8,8 @@ transfer parameters and `request_id` all-or-nothing, triggers `~/optimise`). It 
 latched result topics, matching them to the request: the two JointTrajectory messages by
 `header.frame_id` (the request id), the Path by the shared `header.stamp` (the status value
 `result_stamp`). Its executor spins in a thread of its own, so the blocking methods may be
-called from the main thread.
+called from the main thread. Without lowthrust_interfaces (or with `typed=False`) it speaks
+the standard interfaces only: parameters, Trigger services and topics.
 
 Usage (against a running node)::
 
@@ -23,6 +24,7 @@ on stderr and the summary JSON of the result on stdout, and exits 0 when it was 
 import argparse
 from dataclasses import dataclass
 import json
+import math
 import sys
 import threading
 import time
@@ -30,10 +32,9 @@ import uuid
 
 from action_msgs.msg import GoalStatus
 from diagnostic_msgs.msg import DiagnosticStatus
-from lowthrust_interfaces.action import OptimiseTransfer
-from lowthrust_interfaces.srv import PlanTransfer, ValidateTransfer
-from lowthrust_ros import conversions
+from lowthrust_ros import conversions, interfaces, workspace
 from lowthrust_ros.conversions import LATCHED
+from lowthrust_ros.interfaces import OptimiseTransfer, PlanTransfer, ValidateTransfer
 from nav_msgs.msg import Path
 import rclpy
 from rclpy.action import ActionClient
@@ -78,20 +79,30 @@ class Result:
 
 
 class OptimiserClient:
-    """Parameters, services and latched topics of one optimiser node."""
+    """
+    Parameters, services and latched topics of one optimiser node.
 
-    def __init__(self, node_name=NODE, context=None, client_name=None):
+    :param typed: also the typed interfaces (action, PlanTransfer, ValidateTransfer);
+        default: when lowthrust_interfaces is installed.
+    """
+
+    def __init__(self, node_name=NODE, context=None, client_name=None, typed=None):
         self.node_name = node_name
+        self.typed = interfaces.AVAILABLE if typed is None else typed
+        if self.typed and not interfaces.AVAILABLE:
+            raise RuntimeError(workspace.missing_interfaces_message())
         self.node = rclpy.create_node(client_name or f'lowthrust_client_{uuid.uuid4().hex[:8]}',
                                       context=context)
         self._parameter_client = AsyncParameterClient(self.node, node_name)
         self._optimise = self.node.create_client(Trigger, f'{node_name}/optimise')
         self._cancel = self.node.create_client(Trigger, f'{node_name}/cancel')
-        self._plan = self.node.create_client(PlanTransfer, f'{node_name}/plan_transfer')
-        self._validate = self.node.create_client(ValidateTransfer,
-                                                 f'{node_name}/validate_transfer')
-        self._action = ActionClient(self.node, OptimiseTransfer,
-                                    f'{node_name}/optimise_transfer')
+        self._plan = self._validate = self._action = None
+        if self.typed:
+            self._plan = self.node.create_client(PlanTransfer, f'{node_name}/plan_transfer')
+            self._validate = self.node.create_client(ValidateTransfer,
+                                                     f'{node_name}/validate_transfer')
+            self._action = ActionClient(self.node, OptimiseTransfer,
+                                        f'{node_name}/optimise_transfer')
         self._condition = threading.Condition()
         self.latest = {}
         self.statuses = []
@@ -157,12 +168,15 @@ class OptimiserClient:
     # Node discovery and services ---------------------------------------------------------
 
     def wait_for_node(self, timeout=30.0):
-        """Wait until the node's action server and its services are there."""
+        """Wait until the node's services (and action server, when typed) are there."""
         deadline = time.monotonic() + timeout
         for client in (self._optimise, self._cancel, self._plan, self._validate):
+            if client is None:
+                continue
             if not client.wait_for_service(max(0.0, deadline - time.monotonic())):
                 raise TimeoutError(f'{client.srv_name} did not appear within {timeout} s')
-        if not self._action.wait_for_server(max(0.0, deadline - time.monotonic())):
+        if self._action is not None and not self._action.wait_for_server(
+                max(0.0, deadline - time.monotonic())):
             raise TimeoutError(f'{self.node_name}/optimise_transfer did not appear')
         if not self._parameter_client.wait_for_services(max(0.0, deadline - time.monotonic())):
             raise TimeoutError(f'parameter services of {self.node_name} did not appear')
@@ -324,9 +338,27 @@ def new_request_id(prefix='request'):
 
 
 def progress_line(feedback):
-    """Format one OptimiseTransfer feedback as a progress line."""
-    return (f'progress: {feedback.stage or "solve"} tau {feedback.tau:.4f} residual '
+    """
+    Format one OptimiseTransfer feedback as a progress line.
+
+    The search fields follow when the feedback has them (finite): the revolution count
+    tried and its cost, the best so far, the flight time of a continuation in it, e.g.
+    `progress: revolution_search tau 1.0000 residual 3.200e-11 elapsed 41.2 s revolutions
+    81.500 final_mass_kg 1204.31 best 80.000 rev 1210.55`.
+    """
+    line = (f'progress: {feedback.stage or "solve"} tau {feedback.tau:.4f} residual '
             f'{feedback.max_residual:.3e} elapsed {feedback.elapsed_s:.1f} s')
+    if math.isfinite(feedback.revolutions):
+        line += f' revolutions {feedback.revolutions:.3f}'
+    if math.isfinite(feedback.cost):
+        line += f' {feedback.cost_name or "cost"} {feedback.cost:.6g}'
+    if math.isfinite(feedback.best_revolutions):
+        line += f' best {feedback.best_revolutions:.3f} rev'
+        if math.isfinite(feedback.best_cost):
+            line += f' {feedback.best_cost:.6g}'
+    if math.isfinite(feedback.time_of_flight_days):
+        line += f' time_of_flight_days {feedback.time_of_flight_days:.4f}'
+    return line
 
 
 def solve(client, goal, timeout, stream=sys.stderr):
@@ -356,6 +388,9 @@ def main(argv=None):
                         help="profile sampling [deg] (default: the node's)")
     parser.add_argument('--timeout', type=float, default=600.0, help='[s]')
     args = parser.parse_args(rclpy.utilities.remove_ros_args(argv or sys.argv)[1:])
+    if not interfaces.AVAILABLE:
+        print(f'request: {workspace.missing_interfaces_message()}', file=sys.stderr)
+        return 2
     transfer_yaml = ''
     if args.transfer:
         try:

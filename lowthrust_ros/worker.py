@@ -12,7 +12,9 @@ sample step [deg]) or ('stop',). Worker -> parent events:
 
 - ('ready', pid)
 - ('progress', request_id, {'tau', 'max_residual', 'continuation_step', 'stage',
-  'propagations', 'elapsed_s'})
+  'propagations', 'elapsed_s', and the keys of the solver's progress detail but its
+  elapsed_s: `revolutions`, `cost`, `cost_name`, `best_revolutions`, `best_cost`,
+  `time_of_flight_days`, each only when the solver gives it (`lowthrust_core.solve`)})
 - ('done', request_id, outcome, message, summary dict, Profile or None), outcome one of
   'succeeded', 'failed', 'cancelled'.
 
@@ -151,8 +153,9 @@ def solve_request(request_id, transfer, sample_step_deg, send, cancelled):
     import lowthrust_core as lc
     started = time.monotonic()
 
-    def progress(tau, max_residual, step, stage='', propagations=0):
+    def progress(tau, max_residual, step, stage='', propagations=0, detail=None):
         send(('progress', request_id, {
+            **{key: value for key, value in (detail or {}).items() if key != 'elapsed_s'},
             'tau': float(tau), 'max_residual': float(max_residual),
             'continuation_step': int(step), 'stage': str(stage),
             'propagations': int(propagations),

@@ -9,7 +9,8 @@ Fixtures of the ROS 2 integration tests: a colcon-built workspace, nodes, client
   as `ros2 run lowthrust_ros optimiser` does, started as a subprocess with the installed
   params file, in a domain id of its own (ros-domain-coordinator), with localhost
   discovery and ROS_PYTHON_CHECK_FIELDS=1; `client` is an OptimiserClient in an
-  rclpy.Context of the test process bound to the same domain.
+  rclpy.Context of the test process bound to the same domain (`typed=False`: the standard
+  interfaces only, for a node built without lowthrust_interfaces).
 """
 
 import contextlib
@@ -60,9 +61,13 @@ class RosInstall:
         done = subprocess.run(command, cwd=self.root, capture_output=True, text=True,
                               timeout=900, env=dict(os.environ, PYTHON=sys.executable))
         assert done.returncode == 0, done.stdout + done.stderr
+        self.source_setup(os.environ)
+
+    def source_setup(self, base_env):
+        """Take the environment that sourcing install/setup.bash on top of base_env gives."""
         setup = os.path.join(self.install, 'setup.bash')
         dump = subprocess.run(['bash', '-c', f'. "{setup}" && env -0'], capture_output=True,
-                              check=True, timeout=60)
+                              check=True, timeout=60, env=base_env)
         self.env = dict(item.split('=', 1) for item in dump.stdout.decode().split('\0')
                         if '=' in item)
         self.env.update(ROS_ENV)
@@ -118,7 +123,7 @@ def ros_install(tmp_path_factory):
 class OptimiserProcess:
     """One `optimiser` node process and a client of it, in a domain of their own."""
 
-    def __init__(self, install, domain_id, log_path, extra_args=()):
+    def __init__(self, install, domain_id, log_path, extra_args=(), typed=None):
         from lowthrust_ros.request_client import OptimiserClient
         self.executable, self.params_file = install.resolve()
         env = dict(install.env, ROS_DOMAIN_ID=str(domain_id))
@@ -132,7 +137,7 @@ class OptimiserProcess:
         self.context = rclpy.Context()
         rclpy.init(context=self.context, domain_id=domain_id,
                    signal_handler_options=SignalHandlerOptions.NO)
-        self.client = OptimiserClient(context=self.context)
+        self.client = OptimiserClient(context=self.context, typed=typed)
         self.client.wait_for_node(60.0)
 
     def log(self):
@@ -173,10 +178,10 @@ def module_node(name):
 
 
 @contextlib.contextmanager
-def optimiser_process(install, log_path, extra_args=()):
+def optimiser_process(install, log_path, extra_args=(), typed=None):
     """Start an OptimiserProcess in a fresh domain id; stop it afterwards."""
     with domain_coordinator.domain_id() as domain_id:
-        node = OptimiserProcess(install, domain_id, log_path, extra_args)
+        node = OptimiserProcess(install, domain_id, log_path, extra_args, typed)
         try:
             yield node
         finally:

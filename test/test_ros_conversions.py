@@ -194,6 +194,33 @@ def test_worker_request_succeeds_with_progress_and_profile():
     assert math.isclose(float(profile.mass_kg[0]), 1000.0)
 
 
+def test_worker_passes_the_solver_progress_detail_through(monkeypatch):
+    """The detail of solve's progress hook reaches the events (the worker's own elapsed_s)."""
+    real_solve = lc.solve
+    details = []
+
+    def solve_saying_where(spec, progress, cancel):
+        def hook(tau, residual, step, stage, propagations, detail):
+            details.append(detail)
+            progress(tau, residual, step, stage, propagations,
+                     dict(detail, revolutions=3.0 + tau, cost_name='energy_cost_m2_s3'))
+        return real_solve(spec, progress=hook, cancel=cancel)
+
+    monkeypatch.setattr(lc, 'solve', solve_saying_where)
+    events = []
+    done = solve_request('w-4', short_transfer(), 30.0, events.append, lambda: False)
+    assert done[2] == 'succeeded', done[3]
+    assert details and all(detail['elapsed_s'] >= 0.0 for detail in details)
+    progress = [event[2] for event in events]
+    assert len(progress) == len(details)
+    assert [values['revolutions'] for values in progress] == [
+        3.0 + values['tau'] for values in progress]
+    assert all(values['cost_name'] == 'energy_cost_m2_s3' for values in progress)
+    elapsed = [values['elapsed_s'] for values in progress]
+    assert elapsed == sorted(elapsed)  # Measured by the worker from the request's start.
+    assert elapsed[-1] >= details[-1]['elapsed_s'] - 1e-6
+
+
 def test_worker_request_cancelled_and_failed_are_results():
     cancelled = solve_request('w-2', short_transfer(), 10.0, lambda event: None, lambda: True)
     assert cancelled[2] == 'cancelled' and cancelled[5] is None

@@ -70,6 +70,14 @@ def test_action_goal_feedback_and_a_typed_result_equal_to_the_summary(node):
         assert getattr(result, key) == summary[key], key
     assert result.revolutions == 3.0 and result.max_residual <= 1e-9
     assert result.thrust_arc_count == 0 and 'thrust_arc_count' not in summary
+    # No certificate for the power-limited problem: no verdict, NaN error.
+    assert 'certificate' not in summary and not summary.get('certificate_passes')
+    assert result.certificate_passes is False
+    assert math.isnan(result.certificate_max_element_error)
+    # Not a search over revolutions: its feedback fields are NaN, the cost unnamed.
+    assert all(math.isnan(msg.revolutions) and math.isnan(msg.best_cost)
+               and math.isnan(msg.time_of_flight_days) and msg.cost_name == ''
+               for msg in feedback)
     assert result.final_mass_kg + result.propellant_kg == pytest.approx(1000.0, rel=1e-12)
 
     control, elements = result.control_profile, result.osculating_elements
@@ -90,6 +98,37 @@ def test_action_goal_feedback_and_a_typed_result_equal_to_the_summary(node):
     assert latched.state == 'succeeded'
     assert latched.control_profile == control and latched.osculating_elements == elements
     assert latched.values['final_mass_kg'] == result.final_mass_kg
+
+
+def test_typed_result_and_feedback_carry_the_summary_and_progress_keys(node):
+    """The verdict and the search fields of the core reach the typed fields (or NaN)."""
+    from lowthrust_ros import interfaces
+    from lowthrust_ros.request_client import progress_line
+    certified = {'converged': True, 'certificate_passes': True,
+                 'certificate': {'max_element_error': 2.1e-8}}
+    typed = interfaces.result('r-1', 'converged', 'done', certified)
+    assert typed.certificate_passes is True and typed.certificate_max_element_error == 2.1e-8
+    assert json.loads(typed.summary_json)['certificate_passes'] is True
+    failing = interfaces.result('r-2', 'converged', 'done', dict(
+        certified, certificate_passes=False, certificate={'max_element_error': 4.4e-6}))
+    assert failing.certificate_passes is False
+    assert failing.certificate_max_element_error == 4.4e-6
+    searching = {'stage': 'revolution_search', 'tau': 1.0, 'max_residual': 3.2e-11,
+                 'elapsed_s': 41.2, 'propagations': 1375, 'revolutions': 81.5,
+                 'cost': 1204.31, 'cost_name': 'final_mass_kg', 'best_revolutions': 80.0,
+                 'best_cost': 1210.55}
+    msg = interfaces.feedback(searching)
+    assert (msg.revolutions, msg.cost, msg.cost_name, msg.best_revolutions, msg.best_cost) == (
+        81.5, 1204.31, 'final_mass_kg', 80.0, 1210.55)
+    assert math.isnan(msg.time_of_flight_days) and msg.propagations == 1375
+    line = progress_line(msg)
+    measured('progress line of a search step', line)
+    assert line == ('progress: revolution_search tau 1.0000 residual 3.200e-11 elapsed 41.2 s '
+                    'revolutions 81.500 final_mass_kg 1204.31 best 80.000 rev 1210.55')
+    plain = interfaces.feedback({key: searching[key] for key in
+                                 ('stage', 'tau', 'max_residual', 'elapsed_s', 'propagations')})
+    assert progress_line(plain) == ('progress: revolution_search tau 1.0000 residual '
+                                    '3.200e-11 elapsed 41.2 s')
 
 
 def test_request_executable_sends_a_goal_with_yaml_1_2_overrides(node):
@@ -119,6 +158,10 @@ def test_constant_thrust_goal_thrust_arcs_agree_with_the_throttle(node):
     arcs = summary['thrust_arcs']
     assert result.thrust_arc_count == summary['thrust_arc_count'] == len(arcs) >= 1
     assert math.isnan(result.energy_cost_m2_s3) and summary['energy_cost_m2_s3'] is None
+    # The certificate of the solve (flown again in Cartesian coordinates) and its verdict.
+    assert result.certificate_max_element_error == summary['certificate']['max_element_error']
+    assert 0.0 <= result.certificate_max_element_error < 1e-5
+    assert result.certificate_passes is (summary.get('certificate_passes') is True)
     times = [seconds(point.time_from_start) / 86400.0 for point in result.control_profile.points]
     throttle = [point.positions[2] for point in result.control_profile.points]
     on = [value > 0.5 for value in throttle]
