@@ -98,15 +98,27 @@ def colcon_list(root, env, *arguments):
                        env).split())
 
 
-def node_graph(client):
-    """Return (service names, action names) of the optimiser node, as the graph shows them."""
+def node_graph(client, services_expected, timeout=30.0):
+    """
+    Return (service names, action names) of the optimiser node, as the graph shows them.
+
+    The graph fills in as discovery proceeds: it is read again until it holds the node and
+    `services_expected`, or `timeout` [s] passed.
+    """
     from rclpy.action import get_action_server_names_and_types_by_node
     node = client.node
-    services = {name for name, _ in node.get_service_names_and_types_by_node(
-        'lowthrust_optimiser', '/')}
-    actions = {name for name, _ in get_action_server_names_and_types_by_node(
-        node, 'lowthrust_optimiser', '/')}
-    return services, actions
+    deadline = time.monotonic() + timeout
+    while True:
+        if 'lowthrust_optimiser' in node.get_node_names():
+            services = {name for name, _ in node.get_service_names_and_types_by_node(
+                'lowthrust_optimiser', '/')}
+            actions = {name for name, _ in get_action_server_names_and_types_by_node(
+                node, 'lowthrust_optimiser', '/')}
+            if services_expected <= services or time.monotonic() > deadline:
+                return services, actions
+        elif time.monotonic() > deadline:
+            raise TimeoutError('the node lowthrust_optimiser is not in the graph')
+        time.sleep(0.1)
 
 
 def receive(context, kind, topic, timeout):
@@ -195,8 +207,9 @@ def check_both_interfaces(install, log_path):
     with optimiser_process(install, log_path, typed=True) as node:
         assert node.executable == os.path.join(install.install, 'lowthrust_ros', 'lib',
                                                'lowthrust_ros', 'optimiser')
-        services, actions = node_graph(node.client)
-        assert {f'{NODE}/{name}' for name in STANDARD_SERVICES + TYPED_SERVICES} <= services
+        expected = {f'{NODE}/{name}' for name in STANDARD_SERVICES + TYPED_SERVICES}
+        services, actions = node_graph(node.client, expected)
+        assert expected <= services
         assert f'{NODE}/optimise_transfer' in actions
         feedback = []
         state, result = node.client.optimise_transfer(
@@ -235,12 +248,14 @@ def test_plain_colcon_build_serves_the_standard_interfaces_and_logs_the_typed_on
 
     with optimiser_process(install, str(tmp_path / 'optimiser.log'), typed=False) as node:
         client = node.client
-        services, actions = node_graph(client)
-        assert {f'{NODE}/{name}' for name in STANDARD_SERVICES} <= services
-        assert not {f'{NODE}/{name}' for name in TYPED_SERVICES} & services
-        assert f'{NODE}/optimise_transfer' not in actions
         assert client.get(['revolutions'])['revolutions'] == 20.0  # The params file's.
         solve_over_parameters(client, 'plain-trigger')
+        # Read after a solve, when discovery is long done: the typed ones are not there.
+        expected = {f'{NODE}/{name}' for name in STANDARD_SERVICES}
+        services, actions = node_graph(client, expected)
+        assert expected <= services
+        assert not {f'{NODE}/{name}' for name in TYPED_SERVICES} & services
+        assert f'{NODE}/optimise_transfer' not in actions
         diagnostics = receive(node.context, DiagnosticArray, '/diagnostics', 10.0)
         assert diagnostics.status[0].name == 'lowthrust_optimiser: optimiser'
         assert conversions.status_values(diagnostics.status[0])['request_id'] == 'plain-trigger'
