@@ -15,15 +15,27 @@ command that builds it).
 
 import json
 import math
+import sys
 
 from trajectory_msgs.msg import JointTrajectory
+
+
+def _why_missing(error):
+    """Say why the import failed: not found, or found only as its source folder."""
+    package = sys.modules.get('lowthrust_interfaces')
+    if package is not None and getattr(package, '__file__', None) is None:
+        # A namespace package: the repository's folder on sys.path (the checkout, put there
+        # by scripts/setup.sh), without the generated modules of a build.
+        return f'only its source folder {", ".join(package.__path__)} is on sys.path'
+    return f'{type(error).__name__}: {error}'
+
 
 try:
     from lowthrust_interfaces.action import OptimiseTransfer
     from lowthrust_interfaces.srv import PlanTransfer, ValidateTransfer
-except ImportError as error:  # Also a bare lowthrust_interfaces/ folder on sys.path.
+except ImportError as error:
     OptimiseTransfer = PlanTransfer = ValidateTransfer = None
-    MISSING = f'{type(error).__name__}: {error}'
+    MISSING = _why_missing(error)
 else:
     MISSING = None
 AVAILABLE = MISSING is None

@@ -14,7 +14,7 @@ from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticStatus
 import lowthrust_core as lc
 from lowthrust_core import spec as core_spec
-from lowthrust_ros import conversions, parameters
+from lowthrust_ros import conversions, parameters, workspace
 from lowthrust_ros.worker import solve_request
 import numpy as np
 from numpy.testing import assert_allclose
@@ -230,6 +230,37 @@ def test_worker_request_cancelled_and_failed_are_results():
     failed = solve_request('w-3', broken, 10.0, lambda event: None, lambda: False)
     assert failed[2] == 'failed' and 'revolutions' in failed[3]
     assert failed[4]['error'] == failed[3]
+
+
+def make_files(root, *names):
+    for name in names:
+        path = root / name
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text('')
+
+
+def test_build_command_names_the_clone_of_the_workspace_as_colcon_crawls(tmp_path):
+    ws = tmp_path / 'ws'
+    make_files(ws, 'install/.colcon_install_layout', 'install/lowthrust_ros/share/x',
+               'src/other/package.xml', 'src/other/lowthrust/package.xml',
+               'src/lowthrust/package.xml', 'src/lowthrust/lowthrust_interfaces/package.xml',
+               # Copies colcon does not crawl, met first in sorted order.
+               'build/COLCON_IGNORE', 'build/lowthrust/package.xml',
+               'build/lowthrust/lowthrust_interfaces/package.xml',
+               '.hidden/lowthrust/package.xml',
+               '.hidden/lowthrust/lowthrust_interfaces/package.xml')
+    expected = f'cd {ws} && colcon build --base-paths src src/lowthrust/lowthrust_interfaces'
+    assert workspace.build_command(str(ws / 'install' / 'lowthrust_ros')) == expected
+    merged = tmp_path / 'merged'
+    make_files(merged, 'install/.colcon_install_layout', 'lowthrust/package.xml',
+               'lowthrust/lowthrust_interfaces/package.xml')
+    assert workspace.build_command(str(merged / 'install')) == (
+        f'cd {merged} && colcon build --base-paths . lowthrust/lowthrust_interfaces')
+    assert workspace.build_command(str(tmp_path / 'elsewhere' / 'lowthrust_ros')) == (
+        workspace.GENERIC_COMMAND)
+    (ws / 'src' / 'lowthrust' / 'lowthrust_interfaces' / 'package.xml').unlink()
+    assert workspace.build_command(str(ws / 'install' / 'lowthrust_ros')) == (
+        workspace.GENERIC_COMMAND)
 
 
 def test_parameter_types_map_to_ros_types():
