@@ -7,7 +7,8 @@ Interfaces, stated once (commands in README.md, the details in docs/node.md):
 - Typed requests (package lowthrust_interfaces, docs/ros-interfaces.md): the action
   `~/optimise_transfer` (OptimiseTransfer: feedback per continuation step, cancel) and the
   services `~/plan_transfer` (PlanTransfer) and `~/validate_transfer` (ValidateTransfer);
-  the transfer travels in the request as YAML text plus `key=value` overrides.
+  the transfer travels in the request as YAML text plus `key=value` overrides. Without that
+  package installed the node serves the rest and says so at start-up (`workspace`).
 - The configured transfer: typed parameters named after the transfer schema of
   `lowthrust_core.spec` (`problem`, `revolutions`, `initial_orbit.perigee_altitude_km`, ...,
   `spacecraft.thrust_n`, `solver.*`), set all-or-nothing with `set_parameters_atomically`
