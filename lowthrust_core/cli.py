@@ -89,7 +89,13 @@ def format_summary(summary):
             continue
         value = summary[key]
         text = 'n/a' if value is None else form.format(value)
+        if key == 'time_of_flight_days' and summary.get('time_of_flight_fixed'):
+            text += ' (fixed)'
         lines.append(f'{label:<{width}}  {text}')
+    reached = summary.get('reached')
+    if not summary.get('converged') and reached:  # where a failed solve stopped
+        lines.append(f'{"reached":<{width}}  {reached.get("stage")}, step '
+                     f'{reached.get("step")}, tau {reached.get("tau")}')
     for stage in summary.get('stages') or ():
         lines.append(f'{"stage " + str(stage.get("stage")):<{width}}  '
                      f'{stage.get("status")}, tau {stage.get("tau")}, '
@@ -173,7 +179,7 @@ def run_solve(args, stdout, stderr):
         return EXIT_INVALID
     if args.warm_start is not None:
         try:
-            warm = storage.load(args.warm_start).costates
+            warm = storage.load(args.warm_start).warm_start(spec)
         except (OSError, storage.SolutionFileError) as error:
             print(f'error: cannot warm-start from {args.warm_start}: {one_line(error)}',
                   file=stderr)

@@ -697,8 +697,15 @@ def thrust_screen(spec, trajectory):
     ratio = rms / available
     if ratio <= THRUST_SCREEN_FACTOR:
         return ratio, None
-    return ratio, (f'spacecraft.thrust_n: {craft.thrust_n:g} N cannot make this transfer in '
-                   f'{spec.revolutions:g} revolutions: the power-limited transfer over the same '
-                   f'angular range needs an rms acceleration of {rms:.3e} m/s^2, {ratio:.1f} '
-                   f'times the {available:.3e} m/s^2 the thrust gives at departure (raise the '
-                   f'thrust or the revolutions)')
+    if spec.angular_range == 'fixed':
+        where, remedy = f'in {spec.revolutions:g} revolutions', 'the revolutions'
+    else:  # the range is free: the screen flew the guess
+        where, remedy = (f'over the guessed {spec.revolutions:g} revolutions',
+                         'another revolutions guess')
+    if spec.time_of_flight_days is not None:
+        remedy += f' or time_of_flight_days (fixed at {spec.time_of_flight_days:g} days)'
+    return ratio, (f'spacecraft.thrust_n: {craft.thrust_n:g} N cannot make this transfer '
+                   f'{where}: the power-limited transfer over the same angular range needs '
+                   f'an rms acceleration of {rms:.3e} m/s^2, {ratio:.1f} times the '
+                   f'{available:.3e} m/s^2 the thrust gives at departure (raise the thrust, '
+                   f'or {remedy})')

@@ -83,7 +83,14 @@ class Solution:
         return self.profile_at(k)
 
     def summary(self):
-        """Return the CLI JSON summary as a dict (SI units in the key names)."""
+        """
+        Return the CLI JSON summary as a dict (SI units in the key names).
+
+        A failed solve reached no transfer of the requested problem: its summary gives only
+        what the request fixed (`failed_summary`), never a quantity of the point it stopped at.
+        """
+        if not self.converged:
+            return self.failed_summary()
         spec, units = self.spec, self.spec.units
         fine = self.profile(SUMMARY_STEP_DEG)
         g = self.trajectory.geometry
@@ -103,6 +110,7 @@ class Solution:
                                  else (g.kf - g.k0) / (2.0 * np.pi)),  # the range flown
             'final_true_longitude_deg': float(np.degrees(g.kf + samples['mee_lk'][-1, 5])),
             'time_of_flight_days': float(fine.time_s[-1] / 86400.0),
+            'time_of_flight_fixed': spec.time_of_flight_days is not None,
             'energy_cost_m2_s3': (None if energy is None
                                   else float(energy[-1] * units.energy_cost_m2_s3)),
             'max_acceleration_m_s2': float(np.max(fine.acceleration_m_s2)),
@@ -120,6 +128,36 @@ class Solution:
             arcs = self.thrust_arcs(bounds)
             summary['thrust_arcs'] = arcs
             summary['thrust_arc_count'] = len(arcs)
+        return summary
+
+    def failed_summary(self):
+        """
+        Return the summary of a solve that did not converge: the keys of `summary`.
+
+        The range and the flight time are the request's when it fixes them
+        (`time_of_flight_fixed`), else null, as are the arrival longitude, the costs, the
+        mass and the acceleration: the point reached (`reached`: stage, step, tau of the
+        last progress call) solves an intermediate problem of the continuation, not the one
+        requested. `costates` (and `time_costate`) are that point's, from which
+        `restart_costates` resumes; there are no thrust arcs.
+        """
+        spec = self.spec
+        summary = {
+            'name': spec.name, 'problem': spec.problem, 'converged': False,
+            'status': self.status, 'message': self.message,
+            'max_residual': float(self.max_residual), 'tau': float(self.tau),
+            'revolutions': float(spec.revolutions) if spec.angular_range == 'fixed' else None,
+            'final_true_longitude_deg': None,
+            'time_of_flight_days': (None if spec.time_of_flight_days is None
+                                    else float(spec.time_of_flight_days)),
+            'time_of_flight_fixed': spec.time_of_flight_days is not None,
+            'energy_cost_m2_s3': None, 'max_acceleration_m_s2': None,
+            'final_mass_kg': None, 'propellant_kg': None,
+            'costates': [float(c) for c in self.costates],
+            **{key: self.stats[key] for key in sorted(self.stats)},
+        }
+        if self.trajectory.time_costate is not None:
+            summary['time_costate'] = float(self.trajectory.time_costate)
         return summary
 
     def thrust_arcs(self, bounds=None):

@@ -23,6 +23,8 @@ from .solution import Solution
 
 CONTINUATION_TOLERANCE = 1e-10
 """Integrator tolerance of the continuation stages (the polish uses the requested one)."""
+STOPS = ('cancelled', 'time_budget')
+"""Statuses of a solve stopped from outside (the cancellation hook, the time budget)."""
 
 
 def continuation_settings(spec, time_budget_s=None, final_tolerance=None):
@@ -63,6 +65,13 @@ class Run:
         self.progress_detail = {}
         """What a globalisation says of where it is (SI keys, `solve`'s `progress`): set by
         it before each stage it runs, passed to each progress call of that stage."""
+        self.reached = {}
+        """The last accepted continuation step of the solve, the one of the last progress
+        call: `stage`, `step`, `tau` (empty before the first)."""
+        self.stop = {}
+        """Where the solve was stopped from outside (`STOPS`): `stage`, the stage that was
+        running, and `solution`, the first Solution built after the stop (the last converged
+        point, as the problem that was running saw it)."""
 
     def step(self, spec):
         """
@@ -76,6 +85,7 @@ class Run:
         other.compiled = self.compiled
         other.stats, other.stages = self.stats, self.stages
         other.progress_detail = self.progress_detail
+        other.reached, other.stop = self.reached, self.stop
         return other
 
     def problem(self, factory, coarse=True):
@@ -126,12 +136,13 @@ class Run:
         done = (self.stats['propagations'] + self.stats['residual_propagations'] + set_up)
 
         def stage_progress(tau, residual, step):
-            detail = dict(self.progress_detail,
-                          elapsed_s=time.perf_counter() - self.started)
-            self.progress(tau, residual, step, label, done + counted.count, detail)
-        result = continuation.continue_to_one(
-            counted, z0, settings, None if self.progress is None else stage_progress,
-            self.cancel, start)
+            self.reached.update(stage=label, step=int(step), tau=float(tau))
+            if self.progress is not None:
+                detail = dict(self.progress_detail,
+                              elapsed_s=time.perf_counter() - self.started)
+                self.progress(tau, residual, step, label, done + counted.count, detail)
+        result = continuation.continue_to_one(counted, z0, settings, stage_progress,
+                                              self.cancel, start)
         reason = self.interrupt.reason
         if not result.converged and reason is not None and result.status != reason:
             # A propagation interrupted by the budget (or the cancellation) fails like a
@@ -143,6 +154,8 @@ class Run:
         self.stats['propagations'] += result.evaluations + set_up
         self.stats['residual_propagations'] += result.residual_evaluations
         self.stats['integrator_steps_last'] = int(problem.last_steps)
+        if result.status in STOPS:
+            self.stop.setdefault('stage', label)
         if record:
             self.record_stage(label, result.status, result.tau, result.steps,
                               result.evaluations + set_up, result.max_residual)
@@ -159,14 +172,51 @@ class Run:
         self.stats['compile_time_s'] = sum(integrators.COMPILE_SECONDS.values()) - self.compiled
         self.stats['wall_time_s'] = time.perf_counter() - self.started
         self.stats['stages'] = self.stages
+        self.stats['reached'] = dict(self.reached) or None
         return self.stats
 
     def solution(self, converged, status, message, max_residual, tau, costates, trajectory,
                  finish=True):
-        """Build the Solution of this run (with its stats unless finish is False)."""
+        """
+        Build the Solution of this run (with its stats unless finish is False).
+
+        A solve stopped from outside (`STOPS`) is the point it had reached when stopped: the
+        first Solution built after the stop is kept, with the message of `stopped_message`,
+        and returned again by the callers that build theirs after it (a step of the solve
+        whose caller then tries another path, which the stop ends at once).
+        """
+        if not converged and (status in STOPS or self.stop):
+            first = self.stop.get('solution')
+            if first is None:
+                first = Solution(self.spec, False, status, message, max_residual, tau,
+                                 np.asarray(costates, dtype=float), trajectory, {})
+                self.stop['solution'] = first
+            return Solution(self.spec, False, first.status, self.stopped_message(first.status),
+                            first.max_residual, self.reached.get('tau', 0.0), first.costates,
+                            first.trajectory, self.finish() if finish else {})
         return Solution(self.spec, converged, status, message, max_residual, tau,
                         np.asarray(costates, dtype=float), trajectory,
                         self.finish() if finish else {})
+
+    def stopped_message(self, status):
+        """
+        Say where a solve stopped from outside was: the stage and tau of the last progress call.
+
+        `<stage> stage of <problem>: <reason> at tau = <tau> (step <n>)`, and when the stop came
+        before the first step of the stage that was running, that stage too.
+        """
+        spec, reached = self.spec, self.reached
+        reason = (f'solver.time_budget_s = {spec.solver["time_budget_s"]:g} s exhausted'
+                  if status == 'time_budget' else 'cancelled')
+        if not reached:
+            stage = self.stop.get('stage', 'first')
+            return f'{stage} stage of {spec.problem}: {reason} before the first step'
+        message = (f'{reached["stage"]} stage of {spec.problem}: {reason} at tau = '
+                   f'{reached["tau"]:.6g} (step {reached["step"]})')
+        running = self.stop.get('stage')
+        if running is not None and running != reached['stage']:
+            message += f', before the first step of the {running} stage'
+        return message
 
     def message(self, result, label=None):
         """Say why a solve stopped; for a failure name the stage, and the likely cause."""
@@ -175,18 +225,25 @@ class Run:
             stages_done = ', '.join(f'{s["stage"]} ({s["steps"]} steps)' for s in self.stages)
             return (f'converged: {stages_done}; {self.stats["propagations"]} propagations + '
                     f'{self.stats["residual_propagations"]} residual-only')
-        if result.status == 'time_budget':
-            reason = (f'solver.time_budget_s = {spec.solver["time_budget_s"]:g} s exhausted at '
-                      f'tau = {result.tau:.6g}')
-        else:
-            reason = result.message
+        if result.status in STOPS:
+            return self.stopped_message(result.status)
         label = label or (self.stages[-1]['stage'] if self.stages else 'first')
-        message = f'{label} stage of {spec.problem}: {reason}'
+        message = f'{label} stage of {spec.problem}: {result.message}'
         ratio = self.stats.get('thrust_screen_ratio')
-        if ratio is not None and ratio > 1.0 and result.status != 'cancelled':
+        if ratio is not None and ratio > 1.0:
             message += (f'; the power-limited rms acceleration is {ratio:.2f} times T/m0, so '
-                        'spacecraft.thrust_n may be too low for this angular range')
+                        f'spacecraft.thrust_n may be too low for {binding_limit(spec)}')
         return message
+
+
+def binding_limit(spec):
+    """Name what a request fixes that a thrust too low cannot meet: its range, its time."""
+    fixed = []
+    if spec.angular_range == 'fixed':
+        fixed.append(f'revolutions = {spec.revolutions:g}')
+    if spec.time_of_flight_days is not None:
+        fixed.append(f'time_of_flight_days = {spec.time_of_flight_days:g}')
+    return ' and '.join(fixed) if fixed else 'the guessed angular range'
 
 
 class _Counted:

@@ -18,7 +18,8 @@ A solution directory holds (`save` writes, `load` reads):
   `ccsds` for the frame and the epoch convention).
 - `costates.json`: the initial costates (canonical units, solver scaling) with the problem,
   the outcome of the solve and the canonical units, everything `lc.solve(spec,
-  initial_costates=...)` needs to restart.
+  initial_costates=...)` needs to restart; with K_f and the time costate
+  (`restart_costates`), the point a failed solve had reached, from which it resumes.
 
 `save` writes the whole directory at once through a temporary sibling and renames
 (`atomic.replace_directory`), so after a crash at any moment the directory is the previous
@@ -163,6 +164,28 @@ class SavedSolution:
         """Tell whether the saved solve converged."""
         return bool(self.restart['converged'])
 
+    def warm_start(self, spec):
+        """
+        Return the initial costates a solve of `spec` starts from (`solver.solve`).
+
+        The saved `restart_costates` (costates, then K_f and the time costate: the point a
+        failed solve had reached) when `spec` frees the same end quantities as the saved
+        spec, else the costates alone; the costates alone also of a constant-thrust solve
+        stopped in its power-limited stages (6 costates: its power-limited stage restarts
+        from them).
+        """
+        restart = self.restart.get('restart_costates')
+        power_limited = len(self.costates) == len(dynamics.COSTATE_NAMES)
+        if (restart is None or _end_unknowns(spec) != _end_unknowns(self.spec)
+                or power_limited != (spec.problem == 'power_limited')):
+            return self.costates
+        return np.array(restart, dtype=float)
+
+
+def _end_unknowns(spec):
+    """Unknowns past the costates of a spec: (K_f of a free range, l_t of a fixed time)."""
+    return spec.angular_range == 'free', spec.time_of_flight_days is not None
+
 
 def json_ready(value):
     """Return value as strict-JSON types: numpy scalars and arrays as Python, non-finite None."""
@@ -237,10 +260,14 @@ def restart_record(solution):
 
     The costates are canonical (units below) in the solver's scaling (sigma = T c, see
     `dynamics.power_limited_hamiltonian`); 6 for power_limited, 7 (with l_m) otherwise.
+    `restart_costates` follows them with K_f [rad] (a free range) and the time costate (a
+    fixed time): `Solution.restart_costates`, for a failed solve those of the last point
+    it reached (a constant-thrust solve stopped in its power-limited stages: 6 costates).
     """
     units = solution.spec.units
     geometry = solution.trajectory.geometry
     costates = [float(c) for c in solution.costates]
+    time_costate = solution.trajectory.time_costate
     return {
         'format': FORMAT, 'format_version': FORMAT_VERSION,
         'name': solution.spec.name, 'problem': solution.spec.problem,
@@ -251,12 +278,16 @@ def restart_record(solution):
         'message': solution.message, 'tau': float(solution.tau),
         'max_residual': float(solution.max_residual),
         'k0_rad': float(geometry.k0), 'kf_rad': float(geometry.kf),
+        'time_costate': None if time_costate is None else float(time_costate),
+        'restart_costates': [float(c) for c in solution.restart_costates()],
         'canonical_units': {'length_m': units.length_m, 'time_s': units.time_s,
                             'mass_kg': units.mass_kg, 'mu_m3_s2': units.mu_m3_s2},
         'solver': dict(solution.spec.solver),
-        'restart': 'lowthrust_core.solve(spec, initial_costates=costates): 6 costates '
-                   'restart the power-limited continuation from them, 7 are corrected by '
-                   'Newton on the final constant-thrust problem',
+        'restart': 'lowthrust_core.solve(spec, initial_costates=restart_costates) resumes '
+                   '(solve --warm-start DIR): 6 costates restart the power-limited '
+                   'continuation from them, 7 are corrected by Newton on the final '
+                   'constant-thrust problem, 7 followed by K_f and the time costate continue '
+                   'the end conditions from there',
     }
 
 
