@@ -170,14 +170,21 @@ class SavedSolution:
 
         The saved `restart_costates` (costates, then K_f and the time costate: the point a
         failed solve had reached) when `spec` frees the same end quantities as the saved
-        spec, else the costates alone; the costates alone also of a constant-thrust solve
-        stopped in its power-limited stages (6 costates: its power-limited stage restarts
-        from them).
+        spec, else the costates alone. A constant-thrust solve stopped before its first
+        constant-thrust step (6 costates, or 7 with l_m = 0: the power-limited solution the
+        constant-thrust stages start from) gives its six power-limited costates, from which
+        the power-limited stage restarts and the constant-thrust stages follow; None (a
+        start from zero costates) when `spec` frees both the range and the final longitude,
+        whose path starts from zero costates only (`solver.solve`).
         """
         restart = self.restart.get('restart_costates')
-        power_limited = len(self.costates) == len(dynamics.COSTATE_NAMES)
-        if (restart is None or _end_unknowns(spec) != _end_unknowns(self.spec)
-                or power_limited != (spec.problem == 'power_limited')):
+        count = len(dynamics.COSTATE_NAMES)
+        if spec.problem != 'power_limited' and (len(self.costates) == count
+                                                or self.costates[count] == 0.0):
+            if spec.angular_range == 'free' == spec.final_longitude:
+                return None
+            return self.costates[:count]
+        if restart is None or _end_unknowns(spec) != _end_unknowns(self.spec):
             return self.costates
         return np.array(restart, dtype=float)
 

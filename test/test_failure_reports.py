@@ -60,13 +60,19 @@ class Recorder:
 
 
 def stage_middles(lines):
-    """Return [(stage, index of the line in its middle)], one per run of a stage's lines."""
+    """
+    Return [(stage, index of the line in its middle)], one per run of a stage's lines.
+
+    Then the last line of the first run: a cancel there stops the next stage before its first
+    step (its start, the end of the first stage, is the point reached).
+    """
     runs = []
     for index, line in enumerate(lines):
         if not runs or runs[-1][0] != line.stage:
             runs.append((line.stage, []))
         runs[-1][1].append(index)
-    return [(stage, indices[(len(indices) - 1) // 2]) for stage, indices in runs]
+    return ([(stage, indices[(len(indices) - 1) // 2]) for stage, indices in runs]
+            + [(runs[0][0], runs[0][1][-1])])
 
 
 @pytest.fixture(scope='module')
@@ -76,7 +82,7 @@ def reference():
     solution = lc.solve(lc.load(CASE, OVERRIDES), progress=recorder)
     assert solution.converged, solution.message
     middles = stage_middles(recorder.lines)
-    assert len(middles) >= 3, middles  # power-limited, blend, ... : more than one stage
+    assert len(middles) >= 4, middles  # power-limited, blend, ...: more than one stage
     return solution.summary(), recorder.lines, middles
 
 
@@ -118,6 +124,9 @@ def test_a_cancel_in_the_middle_of_each_stage_reports_it_and_resumes(reference, 
         assert [(line.stage, line.step, line.tau) for line in recorder.lines] == [
             (line.stage, line.step, line.tau) for line in lines[:index + 1]], stage
         summary = check_report(solution, recorder.lines, 'cancelled')
+        if index + 1 < len(lines) and lines[index + 1].stage != stage:  # a stage's last line
+            assert solution.message.endswith(
+                f', before the first step of the {lines[index + 1].stage} stage')
         directory = storage.save(solution, tmp_path / f'stop{index}')
         restart = json.loads((directory / storage.COSTATES_FILE).read_text())
         assert restart['restart_costates'] == [float(c) for c in solution.restart_costates()]
@@ -135,11 +144,15 @@ def test_a_cancel_in_the_middle_of_each_stage_reports_it_and_resumes(reference, 
 @pytest.mark.slow
 def test_a_time_budget_ending_in_each_stage_reports_where_it_stopped(reference):
     _, lines, middles = reference
-    for stage, index in middles:
+    for stage, index in middles[:-1]:
         budget = lines[index].elapsed_s  # when the recorded solve made that step
-        recorder = Recorder()
-        spec = lc.load(CASE, OVERRIDES + [f'solver.time_budget_s={budget!r}'])
-        solution = lc.solve(spec, progress=recorder)
+        while True:  # a machine less loaded than at the recording may finish in time
+            recorder = Recorder()
+            spec = lc.load(CASE, OVERRIDES + [f'solver.time_budget_s={budget!r}'])
+            solution = lc.solve(spec, progress=recorder)
+            if not solution.converged:
+                break
+            budget *= 0.5
         if not recorder.lines:  # stopped before the first step of the solve
             assert solution.status == 'time_budget'
             assert 'before the first step' in solution.message
