@@ -1,0 +1,143 @@
+"""
+The smoothed shadow of the dynamics against the hard models of Montenbruck & Gill.
+
+A geostationary orbit flown for three days around the March equinox of 2027 (an eclipse
+every night, the longest of the season, about 70 minutes) sampled every second: the
+eclipse entry and exit times (nu crossing 1/2, and the penumbra's levels 0.1 and 0.9) of
+the smoothed conical shadow at its final smoothing against the hard conical one, the
+smoothed cylindrical one against the hard cylinder, and the thrust factor classes (heyoka's
+Sun) against their certificate form (pyerfa's Sun).
+"""
+
+from types import SimpleNamespace
+
+import heyoka as hy
+from lowthrust_core import epochs, shadow, third_body
+from lowthrust_core.units import CanonicalUnits
+import numpy as np
+import pytest
+
+UNITS = CanonicalUnits(42164e3, 3.986004418e14)
+KM_DU = 1e3 / UNITS.length_m
+EARTH_RADIUS = shadow.EARTH_RADIUS_KM * KM_DU
+SUN_RADIUS = shadow.SUN_RADIUS_KM * KM_DU
+EPOCH = epochs.parse_utc('2027-03-18T00:00:00')
+SPEC = SimpleNamespace(epoch_tdb_jd=EPOCH.tdb, units=UNITS,
+                       solver={shadow.SMOOTHING: shadow.CONICAL_SMOOTHING})
+SECONDS = np.arange(0.0, 3 * 86400.0, 1.0)
+T = SECONDS / UNITS.time_s
+LONGITUDE0 = 1.0
+"""True longitude of the geostationary orbit at the epoch [rad]; L = L0 + t (n = 1)."""
+
+
+def _geo_state():
+    """Return the states x = (1, 0, 0, 0, 0, 0) at K = L0 + t, and the positions [DU]."""
+    count = T.size
+    K = LONGITUDE0 + T
+    x = np.vstack([np.ones(count), np.zeros((5, count))])
+    r = np.vstack([np.cos(K), np.sin(K), np.zeros(count)])
+    return x, K, r
+
+
+def _sun_dynamics():
+    """Return the dynamics' Sun [DU] along T (the class's expression, compiled)."""
+    t = hy.make_vars('t')
+    par = [hy.par[i] for i in range(3)]
+    function = hy.cfunc(third_body.Sun.body(par, t), [t])
+    values = third_body.Sun.values(SPEC)[:3]
+    return function(T[None, :], pars=np.repeat(np.array(values)[:, None], T.size, axis=1))
+
+
+def _smoothed(model, r, sun, smoothing):
+    rv, sv = hy.make_vars('rx', 'ry', 'rz'), hy.make_vars('sx', 'sy', 'sz')
+    expression = shadow.smoothed_factor(model, list(rv), list(sv), EARTH_RADIUS, SUN_RADIUS,
+                                        smoothing)
+    return hy.cfunc([expression], list(rv) + list(sv))(np.vstack([r, sun]))[0]
+
+
+def _crossings(nu, level):
+    """Return the times [s] where nu crosses `level`: (entries, going down; exits, up)."""
+    below = nu < level
+    change = np.nonzero(below[1:] != below[:-1])[0]
+    times = SECONDS[change] + (level - nu[change]) / (nu[change + 1] - nu[change])
+    entering = below[change + 1]
+    return times[entering], times[~entering]
+
+
+def _compare(nu, reference, level):
+    entries, exits = _crossings(nu, level)
+    entries_ref, exits_ref = _crossings(reference, level)
+    assert len(entries) == len(entries_ref) == 3 and len(exits) == len(exits_ref) == 3
+    return (float(np.max(np.abs(entries - entries_ref))),
+            float(np.max(np.abs(exits - exits_ref))), exits_ref - entries_ref)
+
+
+@pytest.fixture(scope='module')
+def orbit():
+    x, K, r = _geo_state()
+    return x, K, r, _sun_dynamics()
+
+
+def test_smoothed_conical_against_the_hard_conical(orbit):
+    x, K, r, sun = orbit
+    hard = shadow.hard_factor('conical', r, sun, EARTH_RADIUS, SUN_RADIUS)
+    smooth = _smoothed('conical', r, sun, shadow.CONICAL_SMOOTHING)
+    print(f'largest |nu smoothed - nu hard| {np.abs(smooth - hard).max():.3f}')
+    for level in (0.5, 0.1, 0.9):
+        entry, exit_, durations = _compare(smooth, hard, level)
+        print(f'conical, eps {shadow.CONICAL_SMOOTHING}, nu = {level}: entry within '
+              f'{entry:.2f} s, exit within {exit_:.2f} s; eclipses '
+              f'{", ".join(f"{d / 60:.2f}" for d in durations)} min')
+        assert entry < 3.0 and exit_ < 3.0
+    assert np.abs(smooth - hard).max() < 0.06
+    penumbra = (hard > 0.0) & (hard < 1.0)
+    assert 100 < penumbra.sum() / 6 < 200, 'a penumbra of about 2 minutes at each edge'
+
+
+def test_smoothed_cylindrical_tends_to_the_hard_cylinder(orbit):
+    x, K, r, sun = orbit
+    hard = shadow.hard_factor('cylindrical', r, sun, EARTH_RADIUS, SUN_RADIUS)
+    worst = []
+    for smoothing in (0.3, 0.1, 0.03):
+        entry, exit_, durations = _compare(_smoothed('cylindrical', r, sun, smoothing), hard,
+                                           0.5)
+        worst.append(max(entry, exit_))
+        print(f'cylindrical, eps {smoothing}: entry within {entry:.2f} s, exit within '
+              f'{exit_:.2f} s; eclipses {", ".join(f"{d / 60:.2f}" for d in durations)} min')
+    assert max(worst) < 2.0
+    far = np.abs(_smoothed('cylindrical', r, sun, 0.03) - hard) > 1e-6
+    assert far.sum() < 6 * 60, 'the smoothed cylinder differs only within a minute of the edges'
+
+
+def test_the_mid_penumbra_of_the_conical_is_the_cylinder_to_a_second(orbit):
+    """Zero u is c = b; with d = s - r instead of s the cone of the Sun's centre widens."""
+    x, K, r, sun = orbit
+    conical = shadow.hard_factor('conical', r, sun, EARTH_RADIUS, SUN_RADIUS)
+    cylinder = shadow.hard_factor('cylindrical', r, sun, EARTH_RADIUS, SUN_RADIUS)
+    entry, exit_, _ = _compare(conical, cylinder, 0.5)
+    assert entry < 2.0 and exit_ < 2.0
+
+
+@pytest.mark.parametrize('force', [shadow.Conical, shadow.Cylindrical])
+def test_the_thrust_factor_against_its_certificate_form(orbit, force):
+    """The class's factor (state, heyoka's Sun) against `hard` (pyerfa's Sun), every 20 s."""
+    x, K, r, _ = orbit
+    values = force.values(SPEC)
+    assert force.parameters[-1] == shadow.SMOOTHING and values[-1] == SPEC.solver[
+        shadow.SMOOTHING]
+    variables = hy.make_vars('p', 'ex', 'ey', 'ix', 'iy', 'LK', 'K', 't')
+    par = [hy.par[i] for i in range(len(force.parameters))]
+    function = hy.cfunc([force.factor(list(variables[:6]), variables[6], par, variables[7])],
+                        list(variables))
+    every = slice(None, None, 20)
+    inputs = np.vstack([x[:, every], K[every], T[every]])
+    smooth = function(inputs, pars=np.repeat(np.array(values)[:, None], inputs.shape[1],
+                                             axis=1))[0]
+    hard = np.array([force.hard(r[:, k], values, T[k])
+                     for k in range(0, T.size, 20)])
+    seconds = SECONDS[every]
+    below, below_hard = smooth < 0.5, hard < 0.5
+    edges = seconds[1:][below[1:] != below[:-1]]
+    edges_hard = seconds[1:][below_hard[1:] != below_hard[:-1]]
+    assert len(edges) == len(edges_hard) == 6
+    assert np.max(np.abs(edges - edges_hard)) <= 20.0, 'the same 20 s sample'
