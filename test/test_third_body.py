@@ -94,6 +94,7 @@ def test_the_direct_formula_in_double_loses_digits_battin_does_not():
     exact = _direct_long_double(r, s, gm)
     d = s - r
     double = gm * (d / np.sum(d * d, axis=0) ** 1.5 - s / np.sum(s * s, axis=0) ** 1.5)
+
     def error(a):
         return float(np.max(np.linalg.norm(a - exact, axis=0) / np.linalg.norm(exact, axis=0)))
 
