@@ -19,8 +19,8 @@ The frame: EME2000 here is the mean equator and equinox of J2000 of the IAU 2000
 r_EME2000 = B r_ICRS with B = R1(-eta0) R2(xi0) R3(da0) (IERS Conventions 2010, eq. 5.21:
 xi0 = -16.617 mas, eta0 = -6.8192 mas, da0 = -14.6 mas; `erfa.bp00`'s matrix rb, checked in
 test/test_ephemeris.py). The Moon goes FK5 -> ICRS (`heyoka.model.rot_fk5j2000_icrs`) -> B,
-one constant matrix; FK5 J2000 and this frame differ by about 20 mas (0.04 km at the Moon,
-15 km at the Sun).
+one constant matrix; FK5 J2000 and this frame differ by a rotation of 30 mas (0.06 km at
+the Moon, 22 km at the Sun).
 
 The theories are truncated (heyoka's `thresh`: terms of amplitude below it are dropped); the
 thresholds below were chosen by measurement (bench/sky_models.py, docs/validation.md,
