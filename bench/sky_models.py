@@ -17,11 +17,12 @@ threshold (the truncation error: 1e-9 for VSOP2013, 1e-8 for ELP2000) and agains
 Part 2, the cost in an extremal: the power-limited canonical equations with the time t and
 its costate l_t as states (l_t' = -dH/dt), built here the way `integrators` builds them:
 H = nu H1 + sum of the drift terms + l_t dt/dK, with J2 only, then with the Sun, the Moon
-and the conical shadow (nu) added one by one and all together, at the module's thresholds
-and at the Moon's neighbouring ones. Per system: operation count of the Taylor
-decomposition, compile time (compact mode, as the solver), and the wall time and steps of a
-propagation over 10 revolutions of K (best of REPEAT interleaved runs). Timings are noisy on
-a shared machine: compare ratios within one run, and read the load printed first.
+and the conical shadow (nu) added one by one and all together, at the module's thresholds,
+at the Moon's neighbouring ones, and everything at coarser thresholds. Per system: the
+operation count of the Taylor decomposition, the compile time (compact mode, as the
+solver), and the wall time and steps of a propagation over 10 revolutions of K (best of
+REPEAT interleaved runs). Timings are noisy on a shared machine: compare ratios within one
+run, and read the load printed first.
 """
 
 import argparse
@@ -94,8 +95,9 @@ def ephemeris_table():
                   f'{versus[1]:11.1f}')
 
 
-def _system(sky, moon_thresh):
+def _system(sky, thresholds):
     """Canonical equations over (x, lambda, t, l_t) of H = nu H1 + drifts + l_t dt/dK."""
+    sun_thresh, moon_thresh = thresholds
     x, lam = dynamics.state_variables()
     x, lam = list(x), list(lam)
     t, l_t = hy.make_vars('t', 'l_t')
@@ -107,18 +109,19 @@ def _system(sky, moon_thresh):
         names += list(extra[item])
     par = {name: hy.par[i] for i, name in enumerate(names)}
     primer, _ = dynamics.primer_vector(x, lam, K)
+    epoch_jc, tu_jc, km_du = (par[n] for n in ephemeris.TIME_PARAMETERS)
+    centuries = ephemeris.time_argument(t, epoch_jc, tu_jc)
+    sun = [ephemeris.AU_KM * km_du * c for c in ephemeris.sun_position(centuries, sun_thresh)]
     hamiltonian = dynamics.power_limited_hamiltonian(x, lam, K, par['sigma'])
     if 'conical' in sky:
-        shadow_par = [par[n] for n in shadow.Conical.parameters]
-        hamiltonian = shadow.Conical.factor(x, K, shadow_par, t) * hamiltonian
+        hamiltonian = shadow.smoothed_factor('conical', third_body.position(x, K), sun,
+                                             par['earth_radius_du'], par['sun_radius_du'],
+                                             par[shadow.SMOOTHING]) * hamiltonian
     hamiltonian = hamiltonian + forces.J2.drift(x, K, primer, (par['j2_r2'],))
-    time_par = [par[n] for n in ephemeris.TIME_PARAMETERS]
     if 'sun' in sky:
-        hamiltonian = hamiltonian + third_body.Sun.drift(x, K, primer, time_par + [par['sun_gm']],
-                                                         t)
+        hamiltonian = hamiltonian + third_body.battin_drift(x, K, primer, sun, par['sun_gm'])
     if 'moon' in sky:
-        centuries = ephemeris.time_argument(t, *time_par[:2])
-        moon = [time_par[2] * s for s in ephemeris.moon_position(centuries, moon_thresh)]
+        moon = [km_du * c for c in ephemeris.moon_position(centuries, moon_thresh)]
         hamiltonian = hamiltonian + third_body.battin_drift(x, K, primer, moon, par['moon_gm'])
     hamiltonian = hamiltonian + l_t * dynamics.time_rate(x, K)
     system = dynamics.canonical_equations(hamiltonian, x, lam)
@@ -144,16 +147,18 @@ of about 1e-3 DU/TU^2 (0.2 mm/s^2); then t = 0 and l_t."""
 
 def extremal_table():
     """Print the cost table of part 2."""
-    cases = [('J2', (), ephemeris.MOON_THRESHOLD), ('J2+Sun', ('sun',), None),
-             ('J2+Moon', ('moon',), ephemeris.MOON_THRESHOLD),
-             ('J2+conical', ('conical',), None),
-             ('J2+Sun+Moon+conical', ('sun', 'moon', 'conical'), ephemeris.MOON_THRESHOLD)]
-    cases += [(f'J2+Moon@{th:g}', ('moon',), th) for th in (1e-5, 1e-6)]
+    chosen = (ephemeris.SUN_THRESHOLD, ephemeris.MOON_THRESHOLD)
+    everything = ('sun', 'moon', 'conical')
+    cases = [('J2', (), chosen), ('J2+Sun', ('sun',), chosen), ('J2+Moon', ('moon',), chosen),
+             ('J2+conical', ('conical',), chosen), ('J2+Sun+Moon+conical', everything, chosen)]
+    cases += [(f'J2+Moon@{th:g}', ('moon',), (chosen[0], th)) for th in (1e-5, 1e-6)]
+    cases += [(f'all, Sun@{sun:g} Moon@{moon:g}', everything, (sun, moon))
+              for sun, moon in ((1e-5, 1e-5), (1e-4, 1e-4))]
     integrators = []
     print('system  operations  build_s  compile_s')
-    for label, sky, moon_thresh in cases:
+    for label, sky, thresholds in cases:
         start = time.perf_counter()
-        system, pars = _system(sky, moon_thresh)
+        system, pars = _system(sky, thresholds)
         build_s = time.perf_counter() - start
         start = time.perf_counter()
         integrator = hy.taylor_adaptive(system, INITIAL, tol=TOLERANCE, compact_mode=True,
