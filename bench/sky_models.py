@@ -6,6 +6,7 @@ Run from the repository root:
     .venv/bin/python bench/sky_models.py                  # both parts
     .venv/bin/python bench/sky_models.py --part ephemeris  # truncation table only
     .venv/bin/python bench/sky_models.py --part extremal   # Taylor systems only
+    .venv/bin/python bench/sky_models.py --part variational  # J2 / sky with variations
 
 Part 1, the truncation of the theories (`ephemeris`): for each threshold of VSOP2013 (the
 Sun) and ELP2000 (the Moon), the operation count of the compiled position (the length of
@@ -21,8 +22,10 @@ and the conical shadow (nu) added one by one and all together, at the module's t
 at the Moon's neighbouring ones, and everything at coarser thresholds. Per system: the
 operation count of the Taylor decomposition, the compile time (compact mode, as the
 solver), and the wall time and steps of a propagation over 10 revolutions of K (best of
-REPEAT interleaved runs). Timings are noisy on a shared machine: compare ratios within one
-run, and read the load printed first.
+REPEAT interleaved runs). Part 3 (only on request: the sky's variational system compiles
+for minutes): J2 alone and the whole sky with the first-order variations in the six initial
+costates and l_t, as the solver's shooting propagations. Timings are noisy on a shared
+machine: compare ratios within one run, and read the load printed first.
 """
 
 import argparse
@@ -183,10 +186,39 @@ def extremal_table():
               f'{best[label] / steps[label] * 1e6:9.1f}  {best[label] / best["J2"]:6.2f}')
 
 
+def variational_table():
+    """Print part 3: J2 against the whole sky with first-order variations in lambda0, l_t."""
+    chosen = (ephemeris.SUN_THRESHOLD, ephemeris.MOON_THRESHOLD)
+    integrators = []
+    print('variational system  operations  compile_s')
+    for label, sky in (('J2', ()), ('J2+Sun+Moon+conical', ('sun', 'moon', 'conical'))):
+        system, pars = _system(sky, chosen)
+        states = [state for state, _ in system]
+        start = time.perf_counter()
+        variational = hy.var_ode_sys(system, states[6:12] + [states[13]], order=1)
+        integrator = hy.taylor_adaptive(variational, INITIAL, tol=TOLERANCE, compact_mode=True,
+                                        pars=pars)
+        print(f'{label:24s}  {len(integrator.decomposition):8d}  '
+              f'{time.perf_counter() - start:8.2f}', flush=True)
+        integrators.append((label, integrator, integrator.state.copy()))
+    best, steps = {}, {}
+    for _ in range(2):
+        for label, integrator, initial in integrators:
+            integrator.time = 0.0
+            integrator.state[:] = initial
+            start = time.perf_counter()
+            steps[label] = integrator.propagate_until(20.0 * np.pi)[3]
+            best[label] = min(best.get(label, np.inf), time.perf_counter() - start)
+    for label, _, _ in integrators:
+        print(f'{label:24s}  wall {best[label] * 1e3:.1f} ms, {steps[label]} steps, '
+              f'{best[label] / best["J2"]:.2f} x J2')
+
+
 def main():
     """Run the parts asked for."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
-    parser.add_argument('--part', choices=('ephemeris', 'extremal', 'both'), default='both')
+    parser.add_argument('--part', choices=('ephemeris', 'extremal', 'variational', 'both'),
+                        default='both')
     arguments = parser.parse_args()
     print(f'load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores; heyoka '
           f'{hy.__version__}, pyerfa {erfa.__version__}', flush=True)
@@ -194,6 +226,8 @@ def main():
         ephemeris_table()
     if arguments.part in ('extremal', 'both'):
         extremal_table()
+    if arguments.part == 'variational':
+        variational_table()
 
 
 if __name__ == '__main__':
