@@ -27,8 +27,9 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <!-- heyoka.py (the Taylor integrator) has no rosdep key and no Ubuntu package:
-       install it with pip (README.md, "On a ROS 2 Jazzy installation"). -->
+  <!-- heyoka.py (the Taylor integrator), ccsds-ndm-py (CCSDS files) and pyerfa (the
+       certificate's ephemerides) have no rosdep key: install them with pip (README.md,
+       "In a ROS 2 workspace"). -->
 
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>
