@@ -54,11 +54,20 @@ CASES = {
     'A1000': ('seed_om_400rev.yaml', ['revolutions=1000']),
     'MTFREE70': ('seed_mintime_60rev.yaml', ['revolutions=70', 'angular_range=free',
                                              'final_longitude=free']),
+    'MTFREE60': ('seed_mintime_60rev.yaml', ['revolutions=60', 'angular_range=free',
+                                             'final_longitude=free']),
+    'MTFREE80': ('seed_mintime_60rev.yaml', ['revolutions=80', 'angular_range=free',
+                                             'final_longitude=free']),
+    'GTO60': ('gto_geo_mintime.yaml', ['revolutions=60', 'solver.time_budget_s=3600']),
+    'GTO80': ('gto_geo_mintime.yaml', ['revolutions=80', 'solver.time_budget_s=3600']),
+    'GTO100': ('gto_geo_mintime.yaml', ['revolutions=100', 'solver.time_budget_s=3600']),
+    'GTONONE': ('gto_geo_mintime.yaml', ['revolutions=null', 'solver.time_budget_s=3600']),
 }
 """Label -> (case file in config/transfers, overrides). The seed cases of bench/run.py, the
-80-revolution fuel-optimal case of bench/bench_constant_thrust.py, case A at 1000 rev, and
-minimum time over any number of revolutions from 70 (the search, docs/method.md, section
-9)."""
+80-revolution fuel-optimal case of bench/bench_constant_thrust.py, case A at 1000 rev,
+minimum time over any number of revolutions on the Fig. 1 data from 60, 70 and 80 (the
+search, docs/method.md, section 9) and on the GTO-to-GEO data from 60, 80, 100 and no guess
+(which a base that requires `revolutions` refuses)."""
 DEFAULT_CASES = ('A20', 'A400', 'C', 'F', 'MT60', 'MT80')
 """The cheap seed cases (about 1 to 15 s each on a quiet machine); D (~120 s), OT80 and A1000
 run only when asked for."""

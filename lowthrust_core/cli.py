@@ -98,17 +98,58 @@ def format_summary(summary):
 
 
 class ProgressPrinter:
-    """Continuation progress hook: one line per accepted step on a stream."""
+    """
+    Continuation progress hook: one line per accepted step on a stream.
+
+    On a terminal at most one line every INTERVAL_S (the search over revolutions makes
+    hundreds of steps). The detail of a globalisation (`solver.solve`, `progress`) is printed
+    after the step: the revolutions tried, the cost there, the best so far; the flight time
+    of a continuation in time.
+    """
+
+    INTERVAL_S = 1.0
+    """Shortest time between two lines on a terminal [s]."""
+    COSTS = {'final_mass_kg': ('final mass', 'kg', '{:.4f}'),
+             'energy_cost_m2_s3': ('J1', 'm^2/s^3', '{:.6g}')}
+    """cost_name of the detail -> (label, unit, format)."""
 
     def __init__(self, stream, started):
         self.stream = stream
         self.started = started
+        isatty = getattr(stream, 'isatty', None)
+        self.throttled = bool(isatty and isatty())
+        self.last = None
 
-    def __call__(self, tau, residual, step, stage=None):
-        elapsed = time.perf_counter() - self.started
+    def __call__(self, tau, residual, step, stage=None, propagations=None, detail=None):
+        now = time.perf_counter()
+        if self.throttled and self.last is not None and now - self.last < self.INTERVAL_S:
+            return
+        self.last = now
         label = '' if stage is None else f'{stage}  '
-        print(f'{label}step {step:3d}  tau {tau:.6f}  residual {residual:.3e}  '
-              f'elapsed {elapsed:7.2f} s', file=self.stream, flush=True)
+        print(f'{label}step {step:3d}  tau {tau:.6f}  residual {residual:.3e}'
+              f'{self.detail_text(detail or {})}  elapsed {now - self.started:7.2f} s',
+              file=self.stream, flush=True)
+
+    @classmethod
+    def detail_text(cls, detail):
+        """Return the printed part of a progress detail ('' without one)."""
+        def known(key):
+            value = detail.get(key)
+            return value is not None and value == value  # not None, not NaN
+        name, unit, form = cls.COSTS.get(detail.get('cost_name'), ('cost', '', '{:.6g}'))
+
+        def value(key):
+            return ' '.join((form.format(detail[key]), unit)).rstrip()
+        text = ''
+        if known('revolutions'):
+            text += f'  rev {detail["revolutions"]:.4f}'
+        if known('cost'):
+            text += f'  {name} {value("cost")}'
+        if known('best_cost') and known('best_revolutions'):
+            text += f'  best {value("best_cost")} at {detail["best_revolutions"]:.4f} rev'
+        if known('time_of_flight_days'):
+            text += f'  time of flight {detail["time_of_flight_days"]:.4f} d'
+        return text
 
 
 class InterruptFlag:

@@ -4,41 +4,137 @@ The search over revolution counts: a free angular range with a free final longit
 With both free, the cost c(K_f) of the best transfer over the range K0..K_f has
 c'(K_f) = -H~(K_f) (times the costate scale sigma for the power-limited problem), H~ the K_f
 row of the end conditions (`end_conditions.range_curvature`),
-and c ripples with a period of about one revolution (Petukhov 2019, Fig. 1, measured in
-docs/validation.md, "The minimum-time family of case A"): the necessary conditions hold at
-every crest and trough, and a local continuation lands on whichever is nearest its start.
-So the search (docs/method.md, section 9):
+and c ripples with a period of about one revolution on a trend with one minimum
+(Petukhov 2019, Fig. 1, measured in docs/validation.md, "The minimum-time family of case A"):
+the necessary conditions hold at every crest and trough, and a local continuation lands on
+whichever is nearest its start. So the search (docs/method.md, section 9):
 
-1. frees the final longitude at the guessed range (a residual homotopy on the rows of a
-   fixed range);
-2. walks the family of fixed ranges with a free longitude (`RangeWalk`), in steps of
-   STEP_REVOLUTIONS, each way from the guess; where H~ changes from positive to negative
-   with increasing K_f there is a trough, solved on the free-range conditions from the end
-   of the step nearer it;
-3. goes on each way while the cost keeps improving, and stops WINDOW_REVOLUTIONS past the
-   lowest point seen that way (or where the family ends: a step that fails, a range below
-   one step or above limits.MAX_REVOLUTIONS);
-4. returns the lowest trough.
-The answer is the best minimum within WINDOW_REVOLUTIONS of a descent from the guess: the
-global one when the ripple rides on a trend with one minimum, as in Fig. 1.
+0. picks its start before the problem runs (`start_revolutions`): for minimum time the
+   range where the power-limited transfer's rms acceleration is START_RATIO times T/m0
+   (one power-limited solve at the guess: that ratio falls as 1/N), so that a guess too
+   short for the thrust moves to a feasible range; otherwise the guess, or an averaged
+   estimate without one (`averaged_revolutions`);
+1. frees the final longitude at that range (a residual homotopy on the rows of a fixed
+   range);
+2. follows the trend (`_Search.approach`): the family of fixed ranges with a free longitude
+   (`RangeWalk`) sampled a whole number of revolutions apart (the same phase of the
+   ripple), expanding from the start and then narrowing by parabolic steps until the lowest
+   sample has samples at most two revolutions either side;
+3. walks from there in steps of STEP_REVOLUTIONS each way; where H~ changes from positive
+   to negative with increasing K_f there is a trough, located by regula falsi on H~ unless
+   the tangents of the cost at the step's ends show that it cannot be the lowest;
+4. goes first towards the lower of the trend's samples beside its start, then the other
+   way, each until WINDOW_REVOLUTIONS past the lowest point met (or where the family ends:
+   a step that fails, a range below one step or above limits.MAX_REVOLUTIONS);
+5. solves the lowest trough on the free-range conditions (the next lowest when its solution
+   leaves the bracket or is not a minimum) and returns it.
+The answer is the lowest trough within WINDOW_REVOLUTIONS either way of the lowest point
+met: the global one when the ripple rides on a trend with one minimum, as
+in Fig. 1.
 """
 
 import dataclasses
 import math
+import time
 
 import numpy as np
 
-from . import continuation, end_conditions, integrators, limits
+from . import continuation, end_conditions, integrators, limits, problems
+from .constant_thrust import thrust_screen
+from .power_limited import costate_scale, PowerLimited
 
 STAGE = 'revolution_search'
 """Label of the search in the solve's stages."""
 STEP_REVOLUTIONS = 0.25
 """Step of the walk along the range [revolutions]: four points per period of the ripple."""
 TROUGH_BRACKET_REVOLUTIONS = STEP_REVOLUTIONS / 16.0
-"""Width to which a step that holds a trough is bisected before it is solved [revolutions]."""
+"""Width below which a bracket of a trough is solved without narrowing it [revolutions]."""
+TROUGH_FLATNESS = 1e-3
+"""The regula falsi of a trough stops at a point whose |H~| is below this fraction of the
+smaller |H~| at the bracket's first ends (the free-range Newton iteration from there takes
+one or two corrections: each costs 15 to 40 moves' quasi-Newton propagations)."""
+TROUGH_ITERATIONS = 8
+"""Narrowing moves per trough at most (regula falsi, Illinois variant)."""
 WINDOW_REVOLUTIONS = 1.5
 """How far each way the walk goes past the lowest cost it has seen [revolutions]: more than
 one period of the ripple, so the next trough is seen before the walk stops."""
+TREND_JUMP_REVOLUTIONS = 8
+"""Longest move of the trend's expansion [whole revolutions]."""
+TREND_BRACKET_REVOLUTIONS = 2
+"""The trend's samples stop when the lowest has samples at most this far on both sides
+[whole revolutions]: the walk from it then covers the rest (WINDOW_REVOLUTIONS each way
+past the lowest point it sees)."""
+TREND_SAMPLES = 16
+"""Samples of the trend at most (a trend with one minimum needs a handful)."""
+START_RATIO = 0.916
+"""rms acceleration of the power-limited transfer over T/m0 at the minimum-time optimum:
+0.886 on the Fig. 1 data (71.75 rev), 0.947 on the GTO-to-GEO data (79.65 rev); their
+geometric mean (docs/method.md, section 9)."""
+
+
+def picks_start(spec):
+    """Tell whether the search over revolutions picks the start of this spec's solve."""
+    return spec.angular_range == 'free' == spec.final_longitude
+
+
+def averaged_revolutions(spec):
+    """
+    Estimate a transfer's revolutions from its orbits, for a search without a guess.
+
+    The orbits' periods are those of circles of their semi-major axes; the circular speed v
+    moves linearly from v0 to v1 over the flight time t (Edelbaum's averaged transfer), so
+    the revolutions are t <v^3> / (2 pi mu) with <v^3> = (v0^4 - v1^4) / (4 (v0 - v1)).
+    t is the fixed flight time, else Edelbaum's delta-v (with the inclination change) at
+    full thrust: t = m0 c / T (1 - exp(-delta v / c)).
+    """
+    mu = spec.mu_km3_s2 * 1e9
+    v0, v1 = (math.sqrt(mu / (orbit.semi_major_axis_km * 1e3))
+              for orbit in (spec.initial_orbit, spec.target_orbit))
+    if spec.time_of_flight_days is not None:
+        seconds = spec.time_of_flight_days * 86400.0
+    else:
+        turn = math.radians(abs(spec.target_orbit.inclination_deg
+                                - spec.initial_orbit.inclination_deg))
+        delta_v = math.sqrt(max(v0 ** 2 + v1 ** 2 - 2.0 * v0 * v1 * math.cos(0.5 * math.pi * turn),
+                                0.0))
+        craft = spec.spacecraft
+        c = craft.exhaust_velocity_m_s
+        seconds = craft.mass_kg * c / craft.thrust_n * -math.expm1(-delta_v / c)
+    cube = (v0 ** 3 if math.isclose(v0, v1)
+            else (v0 ** 4 - v1 ** 4) / (4.0 * (v0 - v1)))
+    return _clamp(seconds * cube / (2.0 * math.pi * mu))
+
+
+def _clamp(revolutions):
+    return min(max(revolutions, 1.0), limits.MAX_REVOLUTIONS)
+
+
+def start_revolutions(run):
+    """
+    Pick the starting range of a search over revolutions (module docstring, 0).
+
+    :param run: the `solver.Run` of a spec with a free range and longitude; its stats gain
+        `revolution_start` (the guess, or None, and the start picked).
+    :return: the start [revolutions].
+    """
+    spec = run.spec
+    guess = spec.revolutions
+    start = averaged_revolutions(spec) if guess is None else guess
+    record = {'guess_revolutions': guess, 'averaged_revolutions': None if guess is not None
+              else start}
+    run.stats['revolution_start'] = record
+    if not problems.get(spec.problem).minimises_time:
+        record['start_revolutions'] = start
+        return start
+    at = dataclasses.replace(spec, revolutions=float(start))
+    step = run.step(at)
+    result, costates = PowerLimited(at).solve_stage(step, None, final=False)
+    if result.converged:
+        ratio, _ = thrust_screen(at, PowerLimited(at).trajectory(costates))
+        record['thrust_ratio'] = ratio
+        start = _clamp(start * ratio / START_RATIO)
+    record['start_revolutions'] = start
+    return start
 
 
 class RangeWalk:
@@ -121,12 +217,12 @@ class Point:
     k_final: float
     h: float
     cost: float
-    result: continuation.ContinuationResult = None
-    """For a trough: the free-range stage that solved it (its Jacobian)."""
     jacobian: np.ndarray = None
     """For a point of the walk: df/dc of the fixed-range rows, valid near it."""
     k_rate: np.ndarray = None
     """For a point of the walk: dR~/dK_f, valid near it."""
+    bracket: tuple = None
+    """For a trough's candidate: the K_f [rad] of the bracket's ends, H~ > 0 > H~."""
 
     def start(self, k_final):
         """Start (df/dc, df/dtau) of a walk from here to k_final [rad], or None."""
@@ -156,32 +252,73 @@ class _Search:
                          geometry.k0 + 2.0 * math.pi * limits.MAX_REVOLUTIONS)
         self.troughs = []
         self.walked = [geometry.kf, geometry.kf]
-        self.steps = self.propagations = 0
+        self.steps = self.rejected = self.propagations = self.residual_propagations = 0
+        self.best = None
+        """The lowest point met (a trough or a point of the walk), for the progress."""
+        self.walk_steps = 0
+        units = run.spec.units
+        if 'l_m' in self.conditions.unknowns:
+            self.cost_name, self.cost_scale = 'final_mass_kg', -units.mass_kg
+            self.slope_scale = 1.0
+        else:
+            self.cost_name, self.cost_scale = 'energy_cost_m2_s3', units.energy_cost_m2_s3
+            self.slope_scale = costate_scale(run.spec)
+        """c'(K_f) = -slope_scale H~ (module docstring)."""
+        self.skipped = 0
+        """Troughs bracketed but not located: they cannot be the lowest (`can_be_lowest`)."""
 
-    def stage(self, system, z0, start=None):
+    def revolutions(self, k_final):
+        """Angular range [revolutions] of a K_f [rad]."""
+        return end_conditions.revolutions(self.conditions.geometry, k_final)
+
+    def detail(self, k_final, point=None):
+        """Set the run's progress detail: the range tried, its cost (once known), the best."""
+        best = self.best
+        self.run.progress_detail.clear()
+        self.run.progress_detail.update({
+            'revolutions': self.revolutions(k_final),
+            'cost': math.nan if point is None else point.cost * self.cost_scale,
+            'cost_name': self.cost_name,
+            'best_revolutions': math.nan if best is None else self.revolutions(best.k_final),
+            'best_cost': math.nan if best is None else best.cost * self.cost_scale})
+
+    def stage(self, system, z0, start=None, k_final=None, whole=True, set_up=0):
         """
         One continuation on `system` from z0, counted in the search; _Stop when it must.
 
-        A walk from a point (`start` given) tries the whole step in tau at once (the
-        continuation halves it when the correction fails).
+        `whole`: try the whole step in tau at once (the continuation halves it when the
+        correction fails), for a walk's step (its start is a point of the family) and a
+        trough (its start is near one); else the spec's solver.initial_step. `set_up`:
+        propagations with variational equations made to build the system.
         """
-        before = self.run.stats['propagations'] + self.run.stats['residual_propagations']
+        if k_final is None:
+            k_final = (system.k_a if isinstance(system, RangeWalk)
+                       else self.conditions.split(z0)[1])
+        self.detail(k_final)
+        before = dict(self.run.stats)
         result = self.run.continue_stage(STAGE, self.problem, system, z0,
-                                         self.run.stage_end_tolerance(), start=start,
-                                         record=False,
-                                         initial_step=None if start is None else 1.0)
+                                         self.run.stage_end_tolerance(), set_up=set_up,
+                                         start=start, record=False,
+                                         initial_step=1.0 if whole else None)
         if isinstance(system, RangeWalk):  # back to the free-range unknowns
             result = dataclasses.replace(result, z=system.unknowns(result.z, result.tau))
-        self.steps += result.steps
-        self.propagations += (self.run.stats['propagations']
-                              + self.run.stats['residual_propagations'] - before)
+        self.count(before)
         if result.status in ('cancelled', 'time_budget'):
             raise _Stop(result)
         return result
 
+    def count(self, before):
+        """Add the run's counters since `before` (a copy of its stats) to the search's."""
+        stats = self.run.stats
+        self.steps += stats['continuation_steps'] - before['continuation_steps']
+        self.rejected += stats['rejected_steps'] - before['rejected_steps']
+        self.propagations += stats['propagations'] - before['propagations']
+        self.residual_propagations += (stats['residual_propagations']
+                                       - before['residual_propagations'])
+
     def point(self, z, end=None, **more):
         """
-        Evaluate H~ and the cost at z: a Point.
+        Evaluate H~ and the cost at z: a Point, reported to the progress hook.
 
         From `end`, the EndState at z when known, else one propagation without variations.
         None when the propagation fails; _Stop when the run was cancelled or ran out of time.
@@ -189,7 +326,7 @@ class _Search:
         try:
             if end is None:
                 self.run.stats['residual_propagations'] += 1
-                self.propagations += 1
+                self.residual_propagations += 1
                 end = self.problem.terminal_state(z)
         except integrators.IntegrationError as error:
             reason = self.run.interrupt.reason
@@ -199,18 +336,31 @@ class _Search:
                 z, reason, f'{reason} in the search over revolutions ({error})')) from None
         k_final = self.conditions.split(z)[1]
         self.walked = [min(self.walked[0], k_final), max(self.walked[1], k_final)]
-        return Point(np.asarray(z, dtype=float), k_final,
-                     float(self.conditions.values(end)[0][self.h_row]),
-                     self.conditions.cost(end), **more)
+        point = Point(np.asarray(z, dtype=float), k_final,
+                      float(self.conditions.values(end)[0][self.h_row]),
+                      self.conditions.cost(end), **more)
+        if self.best is None or point.cost < self.best.cost:
+            self.best = point
+        self.walk_steps += 1
+        self.detail(k_final, point)
+        if self.run.progress is not None:
+            stats = self.run.stats
+            self.run.progress(1.0, abs(point.h), self.walk_steps, STAGE,
+                              stats['propagations'] + stats['residual_propagations'],
+                              dict(self.run.progress_detail,
+                                   elapsed_s=time.perf_counter() - self.run.started))
+        return point
 
     def free_longitude(self, z0):
         """Solve the fixed-range rows at the guessed range with the longitude free."""
         try:
+            self.run.stats['residual_propagations'] += 1  # the homotopy's offset
+            self.residual_propagations += 1
             walk = RangeWalk(self.problem, z0, z0[self.conditions.unknowns.index(
                 end_conditions.K_FINAL)], homotopy=True)
         except integrators.IntegrationError as error:
             raise _Stop(end_conditions.start_failed(self.run, z0, error)) from None
-        result = self.stage(walk, walk.start)
+        result = self.stage(walk, walk.start, whole=False)
         origin = (self.point(result.z, walk.end_state(result.z), jacobian=result.jacobian,
                              k_rate=walk.k_rate) if result.converged else None)
         if origin is None:
@@ -229,77 +379,210 @@ class _Search:
         if not self.k_limits[0] <= k_final <= self.k_limits[1]:
             return None
         walk = RangeWalk(self.problem, here.z, k_final)
-        result = self.stage(walk, walk.start, here.start(k_final))
+        result = self.stage(walk, walk.start, here.start(k_final), k_final)
         if not result.converged:
             return None
         return self.point(result.z, walk.end_state(result.z), jacobian=result.jacobian,
                           k_rate=here.k_rate if walk.k_rate is None else walk.k_rate)
 
+    def approach(self, origin):
+        """
+        Sample the trend of the cost a whole number of revolutions apart (module docstring, 2).
+
+        Expansion from the origin downhill, the n-th move n revolutions long (at most
+        TREND_JUMP_REVOLUTIONS), until a sample is no lower than the last one or the family
+        ends; then parabolic steps inside the bracket until the lowest sample has samples
+        at most TREND_BRACKET_REVOLUTIONS either side (or the end of the family). Return the
+        lowest sample and the direction (+1 or -1) of the lower of its neighbours, where the
+        walk goes first.
+        """
+        period = 2.0 * math.pi
+        samples = {0: origin}
+
+        def sample(j):
+            if j not in samples:
+                known = [i for i, p in samples.items() if p is not None]
+                nearest = min(known, key=lambda i: (abs(i - j), samples[i].cost))
+                samples[j] = self.move(samples[nearest], origin.k_final + j * period)
+            return samples[j]
+
+        def cost(j):
+            return math.inf if samples.get(j) is None else samples[j].cost
+
+        up = sample(1)
+        direction = 1 if up is not None and up.cost < origin.cost else -1
+        if direction < 0:
+            sample(-1)
+        jump = 1
+        while len(samples) < TREND_SAMPLES:
+            best = min(samples, key=cost)
+            ahead = best + direction
+            if ahead in samples or not math.isfinite(cost(best)):
+                break
+            jump = min(2 * jump, TREND_JUMP_REVOLUTIONS) if best != 0 else 1
+            sample(best + direction * jump)
+            if min(samples, key=cost) == best:
+                break
+        while len(samples) < TREND_SAMPLES:
+            best = min(samples, key=cost)
+            below = max((j for j in samples if j < best), default=None)
+            above = min((j for j in samples if j > best), default=None)
+            gaps = [(best - below, below) if below is not None else (0, None),
+                    (above - best, above) if above is not None else (0, None)]
+            gap, side = max(gaps)
+            if gap <= TREND_BRACKET_REVOLUTIONS:
+                break
+            target = _parabola_vertex(below, above, best, cost)
+            target = (round(target) if target is not None else None)
+            if target is None or target == best or not min(side, best) < target < max(side,
+                                                                                      best):
+                target = (side + best) // 2 if side < best else -((-(side + best)) // 2)
+                if target == best:
+                    target = best + (1 if side > best else -1)
+            sample(target)
+        best = min(samples, key=cost)
+        either = [j for j in (best - 1, best + 1) if j in samples] or [
+            max((j for j in samples if j < best), default=best - 1),
+            min((j for j in samples if j > best), default=best + 1)]
+        downhill = min(either, key=lambda j: (cost(j), j))
+        return samples[best], 1 if downhill > best else -1
+
+    def can_be_lowest(self, low, high):
+        """
+        Tell whether a trough in [low, high] may be lower than the lowest located so far.
+
+        Where c is convex between the two points it lies above both tangents (slopes
+        c' = -slope_scale H~), so its minimum is at least their value where they meet; a
+        trough whose bound exceeds the lowest trough's cost cannot be the lowest. When the
+        tangents meet outside the step (c not convex there), it may.
+        """
+        if not self.troughs:
+            return True
+        a, b = low.k_final, high.k_final
+        slope_a, slope_b = -self.slope_scale * low.h, -self.slope_scale * high.h
+        meet = (high.cost - low.cost + slope_a * a - slope_b * b) / (slope_a - slope_b)
+        if not a <= meet <= b:
+            return True
+        bound = low.cost + slope_a * (meet - a)
+        return bound < min(trough.cost for trough in self.troughs)
+
     def trough(self, low, high):
         """
-        Solve the free-range conditions at a trough in [low, high] (H~ > 0 > H~).
+        Locate the trough in [low, high] (H~ > 0 > H~) on the family: a Point near it.
 
-        The bracket is first bisected to TROUGH_BRACKET_REVOLUTIONS (the ripple has finer
-        features than a step of the walk: a Newton iteration from the end of a step may
-        reach a crest beside the trough); the solution must lie in the bracket and be a
-        minimum along the range.
+        Regula falsi on H~ (Illinois: an end kept twice has its H~ halved), each iterate a
+        move from the nearer end, until a point has |H~| below TROUGH_FLATNESS of the
+        smaller end's or the bracket is TROUGH_BRACKET_REVOLUTIONS wide. The point of
+        smallest |H~| is kept with its bracket (`bracket`); only the lowest is solved on the
+        free-range conditions (`solve_trough`). Its cost is that of the trough to second
+        order in the distance.
         """
         width = 2.0 * math.pi * TROUGH_BRACKET_REVOLUTIONS
-        while high.k_final - low.k_final > width:
-            middle = 0.5 * (low.k_final + high.k_final)
-            point = self.move(low if low.h < -high.h else high, middle)
+        flat = TROUGH_FLATNESS * min(abs(low.h), abs(high.h))
+        h_low, h_high, kept = low.h, high.h, 0
+        for _ in range(TROUGH_ITERATIONS):
+            if high.k_final - low.k_final <= width or min(abs(low.h), abs(high.h)) <= flat:
+                break
+            k = low.k_final + (high.k_final - low.k_final) * h_low / (h_low - h_high)
+            margin = 0.01 * (high.k_final - low.k_final)
+            k = min(max(k, low.k_final + margin), high.k_final - margin)
+            point = self.move(low if abs(k - low.k_final) < abs(k - high.k_final) else high, k)
             if point is None:
                 return None
-            low, high = (point, high) if point.h > 0.0 else (low, point)
-        start = low if abs(low.h) < abs(high.h) else high
+            if point.h > 0.0:
+                low, h_low = point, point.h
+                kept = kept + 1 if kept > 0 else 1
+                if kept > 1:
+                    h_high *= 0.5
+            else:
+                high, h_high = point, point.h
+                kept = kept - 1 if kept < 0 else -1
+                if kept < -1:
+                    h_low *= 0.5
+        candidate = low if abs(low.h) < abs(high.h) else high
+        candidate = dataclasses.replace(candidate, bracket=(low.k_final, high.k_final))
+        self.troughs.append(candidate)
+        return candidate
+
+    def solve_trough(self, candidate):
+        """
+        Solve the free-range conditions from a trough's candidate; None if rejected.
+
+        The solution must lie in the candidate's bracket (widened by
+        TROUGH_BRACKET_REVOLUTIONS) and be a minimum along the range (dH~/dK_f < 0).
+        """
+        width = 2.0 * math.pi * TROUGH_BRACKET_REVOLUTIONS
         try:
-            system = self.problem.system(start.z)
+            system = self.problem.system(candidate.z)
         except integrators.IntegrationError:
             return None
-        result = self.stage(system, start.z)
+        result = self.stage(system, candidate.z, set_up=1)
         if not result.converged:
             return None
         k_final = self.conditions.split(result.z)[1]
-        if (not low.k_final - width <= k_final <= high.k_final + width
+        low, high = candidate.bracket
+        if (not low - width <= k_final <= high + width
                 or end_conditions.range_curvature(self.conditions, result.jacobian) >= 0.0):
             return None
-        trough = self.point(result.z, result=result)
-        if trough is not None:
-            self.troughs.append(trough)
-        return trough
+        return result
+
+    def lowest_trough(self):
+        """Solve the troughs met from the lowest up until one is accepted; None if none."""
+        for candidate in sorted(self.troughs, key=lambda trough: trough.cost):
+            result = self.solve_trough(candidate)
+            if result is not None:
+                solved = self.point(result.z)
+                if solved is not None:
+                    self.troughs[self.troughs.index(candidate)] = solved
+                return result
+        return None
 
     def walk(self, origin, direction):
-        """Walk one way from the origin while the cost improves (module docstring, 3)."""
-        here = best = origin
+        """
+        Walk one way from the origin until WINDOW_REVOLUTIONS past the lowest point met.
+
+        The lowest point met by the whole search (`best`: a point of the walk, a sample of
+        the trend or a trough's point), so that a walk that starts beside a lower point met
+        the other way stops WINDOW_REVOLUTIONS past that point (module docstring, 4).
+        """
+        here = origin
         window = 2.0 * math.pi * WINDOW_REVOLUTIONS
         step = direction * 2.0 * math.pi * STEP_REVOLUTIONS
-        while abs(here.k_final - best.k_final) < window:
+        while (here.k_final - self.best.k_final) * direction < window:
             after = self.move(here, here.k_final + step)
             if after is None:
                 return
             low, high = sorted((here, after), key=lambda point: point.k_final)
-            if low.h > 0.0 > high.h:
-                trough = self.trough(low, high)
-                if trough is not None and trough.cost < best.cost:
-                    best = trough
-            if after.cost < best.cost:
-                best = after
+            if low.h > 0.0 > high.h and not self.can_be_lowest(low, high):
+                self.skipped += 1
+            elif low.h > 0.0 > high.h:
+                self.trough(low, high)
             here = after
 
     def record(self, result):
         """List the search as one stage, and what it found in the stats."""
         self.run.record_stage(STAGE, result.status, result.tau, self.steps, self.propagations,
-                              result.max_residual)
-        geometry = self.conditions.geometry
-        units = self.run.spec.units
-        constant_thrust = 'l_m' in self.conditions.unknowns
+                              result.max_residual, rejected_steps=self.rejected,
+                              residual_propagations=self.residual_propagations)
         self.run.stats[STAGE] = {
-            'walked_revolutions': [end_conditions.revolutions(geometry, k) for k in self.walked],
+            'walked_revolutions': [self.revolutions(k) for k in self.walked],
             'minima': sorted(
-                ({'revolutions': end_conditions.revolutions(geometry, t.k_final),
-                  **({'final_mass_kg': -t.cost * units.mass_kg} if constant_thrust
-                     else {'energy_cost_m2_s3': t.cost * units.energy_cost_m2_s3})}
-                 for t in self.troughs), key=lambda row: row['revolutions'])}
+                ({'revolutions': self.revolutions(t.k_final),
+                  self.cost_name: t.cost * self.cost_scale} for t in self.troughs),
+                key=lambda row: row['revolutions']),
+            'skipped_troughs': self.skipped, 'points': self.walk_steps}
+
+
+def _parabola_vertex(below, above, best, cost):
+    """Vertex of the parabola through three samples (whole revolutions), None if not convex."""
+    if below is None or above is None:
+        return None
+    x = np.array([below, best, above], dtype=float)
+    y = np.array([cost(below), cost(best), cost(above)])
+    if not np.all(np.isfinite(y)):
+        return None
+    a, b, _ = np.polyfit(x, y, 2)
+    return -b / (2.0 * a) if a > 0.0 else None
 
 
 def search(run, problem, z0):
@@ -308,21 +591,23 @@ def search(run, problem, z0):
 
     :param run: the `solver.Run`.
     :param problem: the free-range, free-longitude shooting function (coarse: continuation).
-    :param z0: its unknowns at the guessed range (the paper's solution, K_f, l_t = 0).
+    :param z0: its unknowns at the starting range (the paper's solution, K_f, l_t = 0).
     :return: the ContinuationResult of the free-range conditions at the lowest trough (its
         Jacobian evaluated there); when the walk meets none, that of the local continuation
-        from the guessed range (which may end on a crest: `end_conditions` checks).
+        from the lowest sample of the trend (which may end on a crest: `end_conditions`
+        checks).
     """
     walker = _Search(run, problem)
     try:
         origin = walker.free_longitude(z0)
-        for direction in (1, -1):
-            walker.walk(origin, direction)
-        if walker.troughs:
-            result = min(walker.troughs, key=lambda trough: trough.cost).result
-        else:
-            result = walker.stage(problem.system(origin.z), origin.z)
+        centre, first = walker.approach(origin)
+        for direction in (first, -first):
+            walker.walk(centre, direction)
+        result = walker.lowest_trough()
+        if result is None:
+            result = walker.stage(problem.system(centre.z), centre.z, set_up=1)
     except _Stop as stop:
         result = stop.result
     walker.record(result)
+    run.progress_detail.clear()
     return result

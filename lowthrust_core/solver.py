@@ -101,6 +101,12 @@ class Run:
         """
         return revolution_search.search(self, problem, z0)
 
+    def start_at(self, revolutions):
+        """Start this solve over another range [revolutions] (a free range's guess)."""
+        self.spec = dataclasses.replace(self.spec, revolutions=float(revolutions))
+        self.coarse = (self.spec.with_solver(integrator_tolerance=CONTINUATION_TOLERANCE)
+                       if self.polish else self.spec)
+
     def stage_end_tolerance(self):
         """Residual tolerance at the end of a continuation stage."""
         return (self.spec.solver['corrector_tolerance'] if self.polish
@@ -145,13 +151,24 @@ class Run:
         self.stats['integrator_steps_last'] = int(problem.last_steps)
         if record:
             self.record_stage(label, result.status, result.tau, result.steps,
-                              result.evaluations + set_up, result.max_residual)
+                              result.evaluations + set_up, result.max_residual,
+                              result.rejected_steps, result.residual_evaluations)
         return result
 
-    def record_stage(self, label, status, tau, steps, propagations, max_residual):
-        """List a stage in `stages` (summary JSON: stage, status, tau, steps, ...)."""
+    def record_stage(self, label, status, tau, steps, propagations, max_residual,
+                     rejected_steps=0, residual_propagations=0):
+        """
+        List a stage in `stages` (summary JSON: stage, status, tau, steps, ...).
+
+        Its counters are those the stage added to `stats` (docs/solver.md, "Counters"):
+        `steps` to continuation_steps, `rejected_steps`, `propagations` (with variational
+        equations), `residual_propagations` (without), so that each of them in the stats is
+        the sum over the stages.
+        """
         self.stages.append({'stage': label, 'status': status, 'tau': float(tau),
-                            'steps': int(steps), 'propagations': int(propagations),
+                            'steps': int(steps), 'rejected_steps': int(rejected_steps),
+                            'propagations': int(propagations),
+                            'residual_propagations': int(residual_propagations),
                             'max_residual': float(max_residual)})
 
     def finish(self):
@@ -174,7 +191,7 @@ class Run:
         if result.converged:
             stages_done = ', '.join(f'{s["stage"]} ({s["steps"]} steps)' for s in self.stages)
             return (f'converged: {stages_done}; {self.stats["propagations"]} propagations + '
-                    f'{self.stats["residual_propagations"]} residual-only')
+                    f'{self.stats["residual_propagations"]} residual-only{self.start_note()}')
         if result.status == 'time_budget':
             reason = (f'solver.time_budget_s = {spec.solver["time_budget_s"]:g} s exhausted at '
                       f'tau = {result.tau:.6g}')
@@ -186,7 +203,17 @@ class Run:
         if ratio is not None and ratio > 1.0 and result.status != 'cancelled':
             message += (f'; the power-limited rms acceleration is {ratio:.2f} times T/m0, so '
                         'spacecraft.thrust_n may be too low for this angular range')
-        return message
+        return message + self.start_note()
+
+    def start_note(self):
+        """Say where the search over revolutions started ('' when it did not pick one)."""
+        start = self.stats.get('revolution_start')
+        if start is None:
+            return ''
+        guess = start['guess_revolutions']
+        given = ('no guess' if guess is None else f'the guess {guess:g}')
+        return (f'; the search over revolutions started at {start["start_revolutions"]:.4g} '
+                f'revolutions ({given})')
 
 
 class _Counted:
@@ -247,5 +274,7 @@ def solve(spec, progress=None, cancel=None, initial_costates=None, certify=True)
         (`certificate.certify_solution`, in `Solution.certificate`); False skips it.
     :return: A Solution; check `converged`, `status` and `message`.
     """
-    problem = problems.get(spec.problem)(spec)
-    return problem.solve(Run(spec, progress, cancel, certify), initial_costates)
+    run = Run(spec, progress, cancel, certify)
+    if initial_costates is None and revolution_search.picks_start(spec):
+        run.start_at(revolution_search.start_revolutions(run))
+    return problems.get(spec.problem)(run.spec).solve(run, initial_costates)

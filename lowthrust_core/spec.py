@@ -5,7 +5,8 @@ Schema (SI, km and degrees; every unit is in the key's name):
 
     name: seed-om-20rev
     problem: power_limited        # power_limited | fuel_optimal | min_time
-    revolutions: 20               # angular range dK / 2 pi (arrival at L0 + 360 deg x this)
+    revolutions: 20               # angular range dK / 2 pi (arrival at L0 + 360 deg x this;
+                                  # with both ends free a guess, optional: the solver's pick)
     final_longitude: fixed        # fixed | free (optional: arrive anywhere on the target orbit)
     angular_range: fixed          # fixed | free (optional: K_f free, the physical problem)
     time_of_flight_days: 120      # optional: a fixed flight time (absent: free, optimal)
@@ -367,8 +368,6 @@ def parse(data):
     problem = data.get('problem')
     if problem not in PROBLEMS:
         raise SpecError('problem', f'must be one of {", ".join(PROBLEMS)}, got {problem!r}')
-    revolutions = _number(_require(data, 'revolutions', ''), 'revolutions', MIN_REVOLUTIONS,
-                          MAX_REVOLUTIONS)
     body = _section(data.get('central_body') or {}, 'central_body',
                     ('mu_km3_s2', 'radius_km', 'j2', 'j2_radius_km'))
     mu = _number(body.get('mu_km3_s2', 398600.44), 'central_body.mu_km3_s2', *MU_LIMITS_KM3_S2)
@@ -383,6 +382,10 @@ def parse(data):
     solver = _solver_settings(data.get('solver'), 'solver')
     coplanar = initial.inclination_deg == 0.0 == target.inclination_deg
     final_longitude, angular_range, days = _end_conditions(data, problem, coplanar)
+    revolutions = None  # both ends free: the search over revolutions picks its start
+    if data.get('revolutions') is not None or not angular_range == 'free' == final_longitude:
+        revolutions = _number(_require(data, 'revolutions', ''), 'revolutions', MIN_REVOLUTIONS,
+                              MAX_REVOLUTIONS)
     return TransferSpec(name, problem, revolutions, mu, radius, initial, target, spacecraft,
                         solver, j2, j2_radius, final_longitude, angular_range, days)
 

@@ -1,6 +1,10 @@
 """
 The search over revolution counts of a free range with a free final longitude.
 
+Also the counters of a solve (docs/solver.md, "Counters"): the summary's equal the sums over
+its stages, on five solves (three cheap ones here, the search cancelled midway, and the
+slow searches).
+
 The walk's system against central differences; on a minimum-time transfer with a ripple of
 one revolution (case A's orbits at 2 N, about 10 revolutions) and on case A's power-limited
 transfer at a fixed time, the search returns the lowest of the troughs it met, a minimum of
@@ -10,7 +14,7 @@ guess 70 (docs/validation.md, "End conditions").
 """
 
 import lowthrust_core as lc
-from lowthrust_core import (certificate, end_conditions, problems, revolution_search,
+from lowthrust_core import (certificate, end_conditions, problems, revolution_search, solver,
                             spec as spec_module)
 from lowthrust_core.constant_thrust import ConstantThrustEnd, final_path
 from lowthrust_core.power_limited import costate_scale, PowerLimitedEnd
@@ -25,6 +29,27 @@ TIMED = ['time_of_flight_days=26.5786387']
 FREE = ['angular_range=free', 'final_longitude=free']
 RIPPLE = ['spacecraft.thrust_n=2.0', 'revolutions=10'] + FREE
 """About 10 revolutions at 2 N: the guess lies between a crest and a trough."""
+
+
+SEED_F = 'config/transfers/seed_ot_10rev.yaml'
+COUNTERS = (('continuation_steps', 'steps'), ('rejected_steps', 'rejected_steps'),
+            ('propagations', 'propagations'), ('residual_propagations', 'residual_propagations'))
+"""(summary key, key of each stage) of the counters that add up over the stages."""
+
+
+def assert_counters_add_up(stats):
+    """Each counter of the stats is the sum of the stages' (docs/solver.md, "Counters")."""
+    for total, per_stage in COUNTERS:
+        assert stats[total] == sum(stage[per_stage] for stage in stats['stages']), total
+    assert stats['propagations'] > 0 and stats['continuation_steps'] > 0
+
+
+@pytest.mark.parametrize('path, overrides', [
+    (SEED_A, []), (SEED_A, ['final_longitude=free']), (SEED_F, [])])
+def test_the_counters_of_a_solve_are_the_sums_over_its_stages(path, overrides):
+    solution = lc.solve(lc.load(path, overrides), certify=False)
+    assert solution.converged, solution.message
+    assert_counters_add_up(solution.stats)
 
 
 def shooting(revolutions=1.5):
@@ -99,6 +124,7 @@ def test_the_search_returns_the_lowest_trough_it_met():
     assert solution.stats['range_curvature'] < 0.0
     stages = [stage['stage'] for stage in solution.stats['stages']]
     assert revolution_search.STAGE in stages and end_conditions.STAGE not in stages
+    assert_counters_add_up(solution.stats)
 
 
 @pytest.mark.slow
@@ -164,6 +190,7 @@ def test_a_search_stopped_midway_is_a_status_with_a_whole_solution(stop):
     assert summary['status'] == solution.status
     assert len(summary['costates']) == 6
     assert solution.stats['stages'][-1]['stage'] == revolution_search.STAGE
+    assert_counters_add_up(solution.stats)
 
 
 def cost_and_k_row(path, overrides, revolutions):
@@ -229,3 +256,37 @@ def test_fuel_optimal_at_a_fixed_time_takes_its_revolutions_from_the_power_limit
     for revolutions in (summary['revolutions'] - 0.02, summary['revolutions'] + 0.02, 20.0):
         assert mass_at_fixed_time_and_range(overrides, revolutions) < best
     assert summary['certificate']['max_element_error'] <= 1e-5
+
+
+def test_revolutions_are_optional_only_with_both_ends_free():
+    data = {k: v for k, v in lc.load(SEED_MT).as_dict().items() if k != 'revolutions'}
+    spec = spec_module.parse({**data, 'angular_range': 'free', 'final_longitude': 'free'})
+    assert spec.revolutions is None
+    for ends in ({}, {'angular_range': 'free'}, {'final_longitude': 'free'}):
+        with pytest.raises(spec_module.SpecError) as error:
+            spec_module.parse({**data, **ends})
+        assert error.value.field == 'revolutions'
+
+
+def test_the_start_of_a_minimum_time_search_does_not_depend_on_the_guess():
+    """
+    N r(N) is constant (docs/method.md, section 9): the start is the same from 60 and 80.
+
+    Each start is one power-limited solve at the guess; the estimate without a guess is the
+    averaged one, and the picks are reported in the stats.
+    """
+    picks = []
+    for guess in (60.0, 80.0, None):
+        spec = lc.load(SEED_MT, FREE + [f'revolutions={"null" if guess is None else guess}'])
+        run = solver.Run(spec, None, None)
+        picks.append(revolution_search.start_revolutions(run))
+        record = run.stats['revolution_start']
+        assert record['guess_revolutions'] == guess
+        assert record['start_revolutions'] == picks[-1]
+        assert record['thrust_ratio'] * (guess or record['averaged_revolutions']) == \
+            pytest.approx(picks[-1] * revolution_search.START_RATIO, rel=1e-12)
+        assert_counters_add_up(run.finish())
+    assert picks[0] == pytest.approx(picks[1], rel=2e-3)
+    assert picks[2] == pytest.approx(picks[1], rel=2e-3)
+    # Within 3 % of the optimum at 71.75 revolutions (test_fig1_... below).
+    assert picks[0] == pytest.approx(71.75, rel=0.03)
