@@ -389,12 +389,13 @@ class _Search:
         """
         Sample the trend of the cost a whole number of revolutions apart (module docstring, 2).
 
-        Expansion from the origin downhill, the n-th move n revolutions long (at most
-        TREND_JUMP_REVOLUTIONS), until a sample is no lower than the last one or the family
-        ends; then parabolic steps inside the bracket until the lowest sample has samples
-        at most TREND_BRACKET_REVOLUTIONS either side (or the end of the family). Return the
-        lowest sample and the direction (+1 or -1) of the lower of its neighbours, where the
-        walk goes first.
+        Expansion from the origin downhill in moves of 1, 1, 2, 3, 5 ... revolutions (the
+        Fibonacci numbers, at most TREND_JUMP_REVOLUTIONS: the start is close for minimum
+        time, a guess may be far for a fixed time), until a sample is no lower than the
+        last one or the family ends; then parabolic steps inside the bracket until the
+        lowest sample has samples at most TREND_BRACKET_REVOLUTIONS either side (or the end
+        of the family). Return the lowest sample and the direction (+1 or -1) of the lower
+        of its neighbours, where the walk goes first.
         """
         period = 2.0 * math.pi
         samples = {0: origin}
@@ -413,14 +414,14 @@ class _Search:
         direction = 1 if up is not None and up.cost < origin.cost else -1
         if direction < 0:
             sample(-1)
-        jump = 1
+        jumps = (1, 1)
         while len(samples) < TREND_SAMPLES:
             best = min(samples, key=cost)
             ahead = best + direction
             if ahead in samples or not math.isfinite(cost(best)):
                 break
-            jump = min(2 * jump, TREND_JUMP_REVOLUTIONS) if best != 0 else 1
-            sample(best + direction * jump)
+            jumps = (jumps[1], min(sum(jumps), TREND_JUMP_REVOLUTIONS))
+            sample(best + direction * jumps[0])
             if min(samples, key=cost) == best:
                 break
         while len(samples) < TREND_SAMPLES:

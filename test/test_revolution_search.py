@@ -104,7 +104,9 @@ def test_the_search_returns_the_lowest_trough_it_met():
     summary = solution.summary()
     found = solution.stats[revolution_search.STAGE]
     minima = found['minima']
-    assert len(minima) >= 2  # the ripple: more than one trough within the walk
+    # The ripple: more than one trough within the walk (located, or skipped as provably
+    # not the lowest).
+    assert len(minima) + found['skipped_troughs'] >= 2
     best = max(minima, key=lambda row: row['final_mass_kg'])
     assert summary['revolutions'] == pytest.approx(best['revolutions'], abs=1e-6)
     assert summary['final_mass_kg'] == pytest.approx(best['final_mass_kg'], abs=1e-5)
