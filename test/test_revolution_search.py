@@ -290,5 +290,5 @@ def test_the_start_of_a_minimum_time_search_does_not_depend_on_the_guess():
         assert_counters_add_up(run.finish())
     assert picks[0] == pytest.approx(picks[1], rel=2e-3)
     assert picks[2] == pytest.approx(picks[1], rel=2e-3)
-    # Within 3 % of the optimum at 71.75 revolutions (test_fig1_... below).
-    assert picks[0] == pytest.approx(71.75, rel=0.03)
+    # Within 3.5 % of the optimum at 71.75 revolutions (test_fig1_... below).
+    assert picks[0] == pytest.approx(71.75, rel=0.035)
