@@ -209,7 +209,7 @@ class RangeWalk:
         return value - (1.0 - tau) * self.offset
 
 
-@dataclasses.dataclass
+@dataclasses.dataclass(eq=False)
 class Point:
     """A solution of the fixed-range rows: unknowns z (K_f among them), H~ and cost there."""
 
@@ -534,7 +534,8 @@ class _Search:
             if result is not None:
                 solved = self.point(result.z)
                 if solved is not None:
-                    self.troughs[self.troughs.index(candidate)] = solved
+                    self.troughs = [solved if trough is candidate else trough
+                                    for trough in self.troughs]
                 return result
         return None
 
