@@ -111,6 +111,12 @@ class Run:
         """
         return revolution_search.search(self, problem, z0)
 
+    def start_at(self, revolutions):
+        """Start this solve over another range [revolutions] (a free range's guess)."""
+        self.spec = dataclasses.replace(self.spec, revolutions=float(revolutions))
+        self.coarse = (self.spec.with_solver(integrator_tolerance=CONTINUATION_TOLERANCE)
+                       if self.polish else self.spec)
+
     def stage_end_tolerance(self):
         """Residual tolerance at the end of a continuation stage."""
         return (self.spec.solver['corrector_tolerance'] if self.polish
@@ -158,13 +164,24 @@ class Run:
             self.stop.setdefault('stage', label)
         if record:
             self.record_stage(label, result.status, result.tau, result.steps,
-                              result.evaluations + set_up, result.max_residual)
+                              result.evaluations + set_up, result.max_residual,
+                              result.rejected_steps, result.residual_evaluations)
         return result
 
-    def record_stage(self, label, status, tau, steps, propagations, max_residual):
-        """List a stage in `stages` (summary JSON: stage, status, tau, steps, ...)."""
+    def record_stage(self, label, status, tau, steps, propagations, max_residual,
+                     rejected_steps=0, residual_propagations=0):
+        """
+        List a stage in `stages` (summary JSON: stage, status, tau, steps, ...).
+
+        Its counters are those the stage added to `stats` (docs/solver.md, "Counters"):
+        `steps` to continuation_steps, `rejected_steps`, `propagations` (with variational
+        equations), `residual_propagations` (without), so that each of them in the stats is
+        the sum over the stages.
+        """
         self.stages.append({'stage': label, 'status': status, 'tau': float(tau),
-                            'steps': int(steps), 'propagations': int(propagations),
+                            'steps': int(steps), 'rejected_steps': int(rejected_steps),
+                            'propagations': int(propagations),
+                            'residual_propagations': int(residual_propagations),
                             'max_residual': float(max_residual)})
 
     def finish(self):
@@ -224,9 +241,9 @@ class Run:
         if result.converged:
             stages_done = ', '.join(f'{s["stage"]} ({s["steps"]} steps)' for s in self.stages)
             return (f'converged: {stages_done}; {self.stats["propagations"]} propagations + '
-                    f'{self.stats["residual_propagations"]} residual-only')
+                    f'{self.stats["residual_propagations"]} residual-only{self.start_note()}')
         if result.status in STOPS:
-            return self.stopped_message(result.status)
+            return self.stopped_message(result.status) + self.start_note()
         label = label or (self.stages[-1]['stage'] if self.stages else 'first')
         message = f'{label} stage of {spec.problem}: {result.message}'
         ratio = self.stats.get('thrust_screen_ratio')
@@ -237,7 +254,17 @@ class Run:
             message += (f'; time_of_flight_days is fixed at {spec.time_of_flight_days:g} days: '
                         'if that is below the flight time of the fastest transfer (problem: '
                         'min_time), no transfer meets it')
-        return message
+        return message + self.start_note()
+
+    def start_note(self):
+        """Say where the search over revolutions started ('' when it did not pick one)."""
+        start = self.stats.get('revolution_start')
+        if start is None:
+            return ''
+        guess = start['guess_revolutions']
+        given = ('no guess' if guess is None else f'the guess {guess:g}')
+        return (f'; the search over revolutions started at {start["start_revolutions"]:.4g} '
+                f'revolutions ({given})')
 
 
 def binding_limit(spec):
@@ -308,5 +335,7 @@ def solve(spec, progress=None, cancel=None, initial_costates=None, certify=True)
         (`certificate.certify_solution`, in `Solution.certificate`); False skips it.
     :return: A Solution; check `converged`, `status` and `message`.
     """
-    problem = problems.get(spec.problem)(spec)
-    return problem.solve(Run(spec, progress, cancel, certify), initial_costates)
+    run = Run(spec, progress, cancel, certify)
+    if initial_costates is None and revolution_search.picks_start(spec):
+        run.start_at(revolution_search.start_revolutions(run))
+    return problems.get(spec.problem)(run.spec).solve(run, initial_costates)
