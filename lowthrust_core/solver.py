@@ -18,7 +18,7 @@ import time
 
 import numpy as np
 
-from . import continuation, integrators, problems, revolution_search
+from . import continuation, flight_time_path, integrators, problems, revolution_search
 from .solution import Solution
 
 CONTINUATION_TOLERANCE = 1e-10
@@ -100,6 +100,20 @@ class Run:
         :return: the ContinuationResult of the free-range conditions at the lowest trough.
         """
         return revolution_search.search(self, problem, z0)
+
+    def follow_flight_time(self, problem, fastest):
+        """
+        Continue a fixed-time, free-range problem from the fastest transfer (`flight_time_path`).
+
+        Reached through the run, like `search_revolutions`, so that the continuation sits
+        above the problems in the module graph (docs/architecture.md, "Layers").
+
+        :param problem: the fixed-time, free-range, free-longitude shooting function
+            (coarse: continuation), its conditions at the requested flight time.
+        :param fastest: the converged minimum-time Solution over free revolutions.
+        :return: the ContinuationResult at the requested flight time.
+        """
+        return flight_time_path.follow_from_fastest(self, problem, fastest)
 
     def stage_end_tolerance(self):
         """Residual tolerance at the end of a continuation stage."""
