@@ -490,6 +490,11 @@ class ConstantThrust(contract.Problem):
         """
         warm = None if warm is None else np.asarray(warm, dtype=float)
         extras = end_conditions.extra_count(self.spec)
+        if warm is not None and extras == 2 and len(warm) == 9 and self._timed_free_end():
+            solution = self._from_neighbour(run, warm)
+            if solution.converged or solution.status in ('cancelled', 'time_budget'):
+                return solution
+            return self._from_fastest(run)
         if warm is not None and extras and len(warm) == len(COSTATES) + extras:
             solution = self._warm_end(run, warm)
             if solution is not None:
@@ -524,7 +529,7 @@ class ConstantThrust(contract.Problem):
 
         The minimum-time transfer over free revolutions is solved first (a request below its
         flight time is refused as infeasible); the flight time is then continued from there
-        to the requested one at solver.smoothing (`solver.Run.follow_flight_time`), the
+        to the requested one at PATH_SMOOTHING (`solver.Run.follow_flight_time`), the
         switches sharpened to solver.final_smoothing and the result polished
         (docs/method.md, "The path in the flight time").
         """
@@ -554,11 +559,33 @@ class ConstantThrust(contract.Problem):
                 f'takes {fastest_days:.2f} days ({flown:.2f} revolutions at full thrust); '
                 'raise time_of_flight_days or spacecraft.thrust_n'), fastest.max_residual,
                 0.0, fastest.costates, fastest.trajectory)
+        return self._follow(run, fastest, max(PATH_SMOOTHING, self.spec.solver['final_smoothing']))
+
+    def _from_neighbour(self, run, warm):
+        """
+        Solve a free range and longitude at a fixed time from a neighbour at another time.
+
+        The neighbour's restart costates (seven costates, K_f, l_t: a sweep's warm start) are
+        continued in the flight time at solver.final_smoothing, where they solve the
+        neighbour's conditions, then polished.
+        """
+        return self._follow(run, np.asarray(warm, dtype=float),
+                            self.spec.solver['final_smoothing'])
+
+    def _follow(self, run, start, eps):
+        """
+        Continue the flight time from `start` at the smoothing eps, sharpen, polish, finish.
+
+        :param start: the minimum-time Solution, or the unknowns of a neighbour (solving its
+            own flight time at eps).
+        """
         solver = self.spec.solver
         eps_s_scale = solver['eps_s'] / solver['smoothing'] ** 2
-        eps = max(PATH_SMOOTHING, solver['final_smoothing'])
         problem = run.problem(lambda spec: self._end_at(spec, eps, eps_s_scale))
-        result = run.follow_flight_time(problem, fastest)
+        if isinstance(start, np.ndarray):
+            start = problem.conditions.join(start[problem.free], start[len(COSTATES)],
+                                            start[len(COSTATES) + 1])
+        result = run.follow_flight_time(problem, start)
         eps2 = solver['final_smoothing']
         while result.converged and eps > eps2 * (1.0 + 1e-9):
             eps = max(eps2, eps * SHARPENING_FACTOR)

@@ -139,25 +139,36 @@ def follow(run, problem, z_start, t_a, t_b):
     return result
 
 
-def follow_from_fastest(run, problem, fastest):
+def follow_from(run, problem, start):
     """
-    Continue a fixed-time, free-range problem from the minimum-time transfer (module doc).
+    Continue a fixed-time, free-range problem to its requested flight time (module doc).
 
     :param run: the `solver.Run`.
     :param problem: the fixed-time, free-range, free-longitude shooting function (coarse),
         its conditions at the requested flight time.
-    :param fastest: the converged minimum-time Solution over free revolutions.
+    :param start: the converged minimum-time Solution over free revolutions, or the
+        unknowns of a neighbouring solution of the same problem at another flight time (a
+        sweep's warm start), whose flight time is read from one propagation.
     :return: the ContinuationResult at the requested flight time.
     """
-    trajectory = fastest.trajectory
+    target = problem.conditions.time_of_flight
+    if isinstance(start, np.ndarray):
+        try:
+            end = problem.terminal_state(start)
+        except integrators.IntegrationError as error:
+            status = run.interrupt.reason or 'start_failed'
+            return continuation.ContinuationResult.failed(
+                start, status, f'{status} before the first step ({error})')
+        t_a = float(end.final[end.layout.states.index('t')])
+        return follow(run, problem, start, t_a, target)
+    trajectory = start.trajectory
     geometry = trajectory.geometry
     count = int(SAMPLES_PER_REVOLUTION * (geometry.kf - geometry.k0) / (2.0 * np.pi)) + 2
     samples = trajectory.sample(np.linspace(geometry.k0, geometry.kf, count))
     t_min = float(samples['t'][-1])
     pars = problem.pars
     costates, l_t, alpha = start_from_minimum_time(
-        fastest.costates, samples['switching'], pars['exhaust_velocity'], pars['thrust'])
+        start.costates, samples['switching'], pars['exhaust_velocity'], pars['thrust'])
     run.stats['flight_time_start'] = {'alpha': alpha, 'time_costate': l_t}
-    conditions = problem.conditions
-    z_start = conditions.join(costates[problem.free], geometry.kf, l_t)
-    return follow(run, problem, z_start, t_min, conditions.time_of_flight)
+    z_start = problem.conditions.join(costates[problem.free], geometry.kf, l_t)
+    return follow(run, problem, z_start, t_min, target)

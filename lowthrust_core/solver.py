@@ -101,19 +101,20 @@ class Run:
         """
         return revolution_search.search(self, problem, z0)
 
-    def follow_flight_time(self, problem, fastest):
+    def follow_flight_time(self, problem, start):
         """
-        Continue a fixed-time, free-range problem from the fastest transfer (`flight_time_path`).
+        Continue a fixed-time, free-range problem in the flight time (`flight_time_path`).
 
         Reached through the run, like `search_revolutions`, so that the continuation sits
         above the problems in the module graph (docs/architecture.md, "Layers").
 
         :param problem: the fixed-time, free-range, free-longitude shooting function
             (coarse: continuation), its conditions at the requested flight time.
-        :param fastest: the converged minimum-time Solution over free revolutions.
+        :param start: the converged minimum-time Solution over free revolutions, or the
+            unknowns (numpy array) of a neighbouring solution at another flight time.
         :return: the ContinuationResult at the requested flight time.
         """
-        return flight_time_path.follow_from_fastest(self, problem, fastest)
+        return flight_time_path.follow_from(self, problem, start)
 
     def stage_end_tolerance(self):
         """Residual tolerance at the end of a continuation stage."""
