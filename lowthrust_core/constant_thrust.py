@@ -37,7 +37,7 @@ from . import certificate, continuation, contract, end_conditions, integrators
 from .integrators import reset
 from .power_limited import costate_scale, Geometry, PowerLimited
 
-PATH_SMOOTHING = 1e-3
+PATH_SMOOTHING = 1e-2
 """Smoothing eps of the continuation in the flight time (`FuelOptimal._from_fastest`): the
 coast arcs open over a wider range of flight times than at solver.smoothing, in fewer steps
 (measured in docs/validation.md, "The cheapest transfer in a given time")."""
@@ -559,7 +559,41 @@ class ConstantThrust(contract.Problem):
                 f'takes {fastest_days:.2f} days ({flown:.2f} revolutions at full thrust); '
                 'raise time_of_flight_days or spacecraft.thrust_n'), fastest.max_residual,
                 0.0, fastest.costates, fastest.trajectory)
-        return self._follow(run, fastest, max(PATH_SMOOTHING, self.spec.solver['final_smoothing']))
+        path = self._follow(run, fastest, max(PATH_SMOOTHING, self.spec.solver['final_smoothing']))
+        if path.converged or path.status in ('cancelled', 'time_budget'):
+            return path
+        # The path can end where the revolutions must change (docs/method.md, "The path in
+        # the flight time"): then the range comes from the power-limited search.
+        guided = self._guided_solve(run)
+        return path if guided is None else guided
+
+    def _guided_solve(self, run):
+        """
+        Solve a free range and longitude at a fixed time guided by the power-limited search.
+
+        The family of this problem is not walked (`smooth_in_range`); the power-limited
+        problem with the same end conditions is searched over revolutions
+        (`revolution_search`), this problem solved over the range it returns at the fixed
+        time, and its range then freed from there (`_warm_end`). None when a step does not
+        converge.
+        """
+        guide = PowerLimited(self.spec).solve(run, None)
+        if not guide.converged:
+            return None
+        geometry = guide.trajectory.geometry
+        flown = end_conditions.revolutions(geometry, geometry.kf)
+        fixed = self.spec.with_fixed_range(flown)
+        step = type(self)(fixed).solve(run.step(fixed), None)
+        if not step.converged:
+            return None
+        restart = step.restart_costates()  # seven costates, l_t
+        warm = np.concatenate([restart[:len(COSTATES)], [geometry.kf],
+                               restart[len(COSTATES):]])
+        solution = self._warm_end(run, warm)
+        if solution is None or not (solution.converged
+                                    or solution.status in ('cancelled', 'time_budget')):
+            return None
+        return solution
 
     def _from_neighbour(self, run, warm):
         """

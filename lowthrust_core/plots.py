@@ -55,6 +55,7 @@ THRUST_COLOR = 'tab:red'
 COAST_COLOR = 'tab:blue'
 TARGET_COLOR = 'tab:green'
 FAILED_COLOR = 'tab:red'
+FASTEST_COLOR = 'black'
 
 
 def _title(spec):
@@ -477,11 +478,11 @@ def plot_sweep(csv_path, png_path=None, family_digest=None, title=None, fastest=
     if timed and fastest is not None:
         days = fastest['time_of_flight_days']
         propellant = fastest['initial_mass_kg'] - fastest['final_mass_kg']
-        axes[0].plot([days], [propellant], 'o', color=THRUST_COLOR, markersize=6,
+        axes[0].plot([days], [propellant], 'o', color=FASTEST_COLOR, markersize=6,
                      label=f'minimum time: {days:.2f} days, {propellant:.1f} kg')
         axes[0].legend(fontsize=FONT_SIZE)
         for axis in axes:
-            axis.axvline(days, color=THRUST_COLOR, linewidth=0.8, linestyle='--')
+            axis.axvline(days, color=FASTEST_COLOR, linewidth=0.8, linestyle='--')
     axes[-1].set_xlabel(sweep.PARAMETERS.get(parameter, (None, parameter))[1],
                         fontsize=FONT_SIZE)
     failed = f', {len(bad)} failed (red)' if bad else ''

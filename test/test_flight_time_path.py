@@ -21,8 +21,10 @@ import pytest
 
 SEED_C = 'config/transfers/seed_ot_20rev.yaml'
 SHORT = {'spacecraft': {'mass_kg': 1000.0, 'thrust_n': 4.0, 'isp_s': 1800.0},
-         'revolutions': 5.0, 'angular_range': 'free', 'final_longitude': 'free'}
-"""Case C's orbits with a stronger thruster: about 5.7 revolutions at full thrust."""
+         'revolutions': 5.0, 'angular_range': 'free', 'final_longitude': 'free',
+         'solver': {'time_budget_s': 3600.0}}
+"""Case C's orbits with a stronger thruster: about 5.7 revolutions at full thrust (a wall
+budget for a loaded machine: the test checks the answer, the benchmarks the time)."""
 
 
 def spec_of(**keys):
