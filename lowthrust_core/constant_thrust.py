@@ -599,12 +599,37 @@ class ConstantThrust(contract.Problem):
         """
         Solve a free range and longitude at a fixed time from a neighbour at another time.
 
-        The neighbour's restart costates (seven costates, K_f, l_t: a sweep's warm start) are
-        continued in the flight time at solver.final_smoothing, where they solve the
-        neighbour's conditions, then polished.
+        The neighbour's restart costates (seven costates, K_f, l_t: a sweep's warm start)
+        solve its own flight time at solver.final_smoothing; its switches are smoothed back
+        to PATH_SMOOTHING there (eps multiplied by 10 per correction), and the flight time
+        is then continued from it like the path from the fastest transfer (`_follow`).
         """
-        return self._follow(run, np.asarray(warm, dtype=float),
-                            self.spec.solver['final_smoothing'])
+        solver = self.spec.solver
+        eps_s_scale = solver['eps_s'] / solver['smoothing'] ** 2
+        eps, path_eps = solver['final_smoothing'], max(PATH_SMOOTHING, solver['final_smoothing'])
+        problem = run.problem(lambda spec: self._end_at(spec, eps, eps_s_scale))
+        conditions = problem.conditions
+        warm = np.asarray(warm, dtype=float)
+        z = conditions.join(warm[problem.free], warm[len(COSTATES)], warm[len(COSTATES) + 1])
+        try:
+            end = problem.terminal_state(z)
+        except integrators.IntegrationError as error:
+            result = end_conditions.start_failed(run, z, error)
+            return self._finish(run, result, problem, warm[:len(COSTATES)], 'warm_start')
+        conditions.time_of_flight = float(end.final[end.layout.states.index('t')])
+        while eps < path_eps * (1.0 - 1e-9):
+            eps = min(path_eps, eps / SHARPENING_FACTOR)
+            problem.set_stage(1.0, 0.0, eps, 0.0, eps_s_scale * eps ** 2, 0.0)
+            result = run.continue_stage('smooth_switches', problem, problem.system(z), z,
+                                        run.stage_end_tolerance(), set_up=1)
+            if not result.converged:
+                return self._finish(run, result, problem.solved(result.z),
+                                    problem.full_costates(conditions.split(result.z)[0]),
+                                    'smooth_switches')
+            z = result.z
+        costates, k_final, l_t = conditions.split(z)
+        return self._follow(run, np.concatenate([problem.full_costates(costates),
+                                                 [k_final, l_t]]), path_eps)
 
     def _follow(self, run, start, eps):
         """
