@@ -654,9 +654,13 @@ class ConstantThrust(contract.Problem):
         label = run.stages[-1]['stage']
         if result.converged and run.polish:
             fine = run.problem(self.end_shooting, coarse=False)
-            result = run.continue_stage('polish', fine, fine.system(result.z, final=True),
-                                        result.z, None, start=continuation.polish_start(result))
-            problem, label = fine, 'polish'
+            polished = run.continue_stage('polish', fine, fine.system(result.z, final=True),
+                                          result.z, None,
+                                          start=continuation.polish_start(result))
+            if polished.status == 'start_failed':  # the stage's Jacobian was too stale
+                polished = run.continue_stage('polish', fine, fine.system(result.z, final=True),
+                                              result.z, None)
+            result, problem, label = polished, fine, 'polish'
         if result.converged:
             result = end_conditions.check_range_minimum(run, problem.conditions, result)
         problem = problem.solved(result.z)
