@@ -1,10 +1,10 @@
-# GTO to GEO, the cheapest transfer in 70 days: fuel-optimal at a fixed flight time over any
+# GTO to GEO, the cheapest transfer in 60 days: fuel-optimal at a fixed flight time over any
 # number of revolutions, arriving anywhere on GEO (the data of pyqlaw's example: a Q-law peer
 # always thrusting takes 59.39 days and ends at 843.09 kg). `revolutions` is only the guess of
 # the minimum-time transfer the solve starts from (docs/method.md, "The path in the flight time").
 name: gto-geo-fixed-time
 problem: fuel_optimal
-time_of_flight_days: 70
+time_of_flight_days: 60
 angular_range: free
 final_longitude: free
 revolutions: 85
