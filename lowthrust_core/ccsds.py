@@ -98,9 +98,11 @@ def solution_comment(spec, summary):
 
     The revolutions flown (`summary['revolutions']`, the optimised range of a free one, then
     the guess it started from), the time of flight and the arrival true longitude in
-    [0, 360) deg; the status when the solve did not converge.
+    [0, 360) deg; the status when the solve did not converge (whose summary holds no range
+    or time it did not reach).
     """
-    flown = f'{summary["revolutions"]:.6g} revolutions flown'
+    flown = (f'{summary["revolutions"]:.6g} revolutions flown'
+             if summary.get('revolutions') is not None else 'revolutions not reached')
     if spec.angular_range == 'free':
         guess = getattr(spec, 'revolutions', None)
         flown += ' (free range' + ('' if guess is None else f', guess {guess:g}') + ')'

@@ -61,15 +61,20 @@ def figure_title(saved):
     Return the first title line of a solution's figures: what was flown, from its summary.
 
     Name, problem, the revolutions flown (`summary['revolutions']`: the optimised range of a
-    free one, then the guess it started from) and the time of flight.
+    free one, then the guess it started from) and the time of flight; of a failed solve, its
+    status and what it did not reach.
     """
     spec, summary = saved.spec, saved.summary
     free = ''
     if spec.angular_range == 'free':
         guess = getattr(spec, 'revolutions', None)
         free = ' (free range' + ('' if guess is None else f', guess {guess:g}') + ')'
-    return (f'{spec.name}: {spec.problem}, {summary["revolutions"]:.6g} revolutions flown'
-            f'{free}, {summary["time_of_flight_days"]:.2f} days')
+    revolutions, days = summary.get('revolutions'), summary.get('time_of_flight_days')
+    flown = ('revolutions not reached' if revolutions is None
+             else f'{revolutions:.6g} revolutions flown')
+    time = 'time of flight not reached' if days is None else f'{days:.2f} days'
+    state = '' if summary.get('converged') else f' (not converged: {summary.get("status")})'
+    return f'{spec.name}: {spec.problem}{state}, {flown}{free}, {time}'
 
 
 def flown_revolutions(saved):
