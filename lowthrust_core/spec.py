@@ -40,6 +40,10 @@ J2_LIMIT = 0.1
 """Largest accepted J2 (the giant planets have about 0.015; the Earth 1.08e-3)."""
 J2_RADIUS_KM = 6378.137
 """Default reference radius of J2 [km]: the Earth's equatorial radius (WGS 84, EGM96)."""
+MIN_MASS_KG = 1e-3
+"""Smallest spacecraft mass accepted [kg] (a chip-sized probe is a few grams); the mass is
+the canonical mass unit, and at 5e-324 kg the unit of force underflows to zero
+(ZeroDivisionError in the costate scale)."""
 MU_LIMITS_KM3_S2 = (1e-3, 1e12)
 """Range of the central body's GM [km^3/s^2] (a small moon to beyond the Sun's 1.3e11); at
 1e-300 or 1e300 the canonical units overflow (ZeroDivisionError in the solver)."""
@@ -286,7 +290,7 @@ def _orbit(data, name, radius_km, with_longitude):
 def _spacecraft(data, problem):
     name = 'spacecraft'
     data = _section(data, name, ('mass_kg', 'thrust_n', 'isp_s', 'power_w'))
-    mass = _number(_require(data, 'mass_kg', name), 'spacecraft.mass_kg', 0.0, low_open=True)
+    mass = _number(_require(data, 'mass_kg', name), 'spacecraft.mass_kg', MIN_MASS_KG)
     values = {}
     for key in ('thrust_n', 'isp_s', 'power_w'):
         if data.get(key) is None:

@@ -138,9 +138,11 @@ DOCUMENTS = st.recursive(
 @given(document=DOCUMENTS)
 def test_random_yaml_documents(document):
     document = budgeted(document)
-    status, out, err, elapsed, path = solve_file(yaml.safe_dump(document).encode('utf-8'))
+    text = yaml.safe_dump(document)
+    status, out, err, elapsed, path = solve_file(text.encode('utf-8'))
     record('random YAML documents', elapsed, status)
-    check_outcome(status, out, err, elapsed, path, document)
+    # The keys as the reader reads them: YAML 1.2 floats ('0E0' is the key 0.0 there).
+    check_outcome(status, out, err, elapsed, path, spec_module.read_yaml(text))
 
 
 @settings(max_examples=150, derandomize=True, deadline=None, database=None)

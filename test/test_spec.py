@@ -134,6 +134,7 @@ INVALID = [
     ('zero isp', [('spacecraft.isp_s', 0)], 'spacecraft.isp_s'),
     ('negative isp', [('spacecraft.isp_s', -1800.0)], 'spacecraft.isp_s'),
     ('zero mass', [('spacecraft.mass_kg', 0.0)], 'spacecraft.mass_kg'),
+    ('denormal mass', [('spacecraft.mass_kg', 5e-324)], 'spacecraft.mass_kg'),  # unit of force 0
     ('negative mass', [('spacecraft.mass_kg', -5.0)], 'spacecraft.mass_kg'),
     ('missing mass', [('spacecraft.mass_kg', None)], 'spacecraft.mass_kg'),
     ('unknown problem', [('problem', 'max_fun')], 'problem'),
