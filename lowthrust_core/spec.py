@@ -17,16 +17,24 @@ Schema (SI, km and degrees; every unit is in the key's name):
     target_orbit:  {perigee_altitude_km: 35793, apogee_altitude_km: 35793,
                     inclination_deg: 0, raan_deg: 0, arg_perigee_deg: 0}
     spacecraft: {mass_kg: 1000, thrust_n: 0.29, isp_s: 1800}   # power_w optional
+    epoch_utc: 2027-03-20T12:00:00   # departure epoch, ISO 8601 UTC (required by the sky)
+    third_body: {sun: false, moon: false}   # optional: the Sun's and the Moon's gravity
+    eclipses: none                # none | cylindrical | conical: no thrust in the shadow
     solver: {}                    # optional, see SOLVER_DEFAULTS
+
+The elements are referred to the mean equator and equinox of J2000 (EME2000); the dynamics
+run in TDB, the epoch is given in UTC and converted once (`epoch_tdb_jd`).
 
 An orbit may instead give `semi_major_axis_km` and `eccentricity`. Every error is a
 `SpecError` whose `field` is the dotted path of the offending key.
 """
 
 from dataclasses import dataclass, field, replace
+import datetime
 import math
 import re
 
+import erfa
 import numpy as np
 import yaml
 
@@ -62,6 +70,7 @@ SOLVER_DEFAULTS = {
     'final_smoothing': 1e-8,
     'eps_s': 1e-10,
     'homotopy': 'hamiltonian',
+    'eclipse_smoothing': 0.62,
 }
 """Numerical settings (dimensionless, canonical units; time_budget_s in wall-clock seconds)."""
 
@@ -78,7 +87,18 @@ SOLVER_LIMITS = {
     'final_smoothing': (1e-12, 1.0),
     'eps_s': (1e-20, 1e-4),
     'homotopy': ('hamiltonian', 'petukhov_eq30'),
+    'eclipse_smoothing': (1e-3, 10.0),
 }
+SKY_MODELS = False
+"""Whether the models of the Sun, the Moon and the shadow are in this build (`forces.active`
+lists them); without them third_body and eclipses are refused."""
+ECLIPSE_MODELS = ('none', 'cylindrical', 'conical')
+"""Values of `eclipses`: no shadow, the cylindrical or the conical shadow of the Earth."""
+THIRD_BODIES = ('sun', 'moon')
+"""Keys of `third_body`."""
+EPOCH_RANGE_UTC = (datetime.datetime(1960, 1, 1), datetime.datetime(2100, 1, 1))
+"""Accepted departure epochs (UTC): from 1960 (UTC in erfa's leap-second table) to the end of
+the certificate's ephemerides (pyerfa epv00, moon98: to 2100)."""
 
 
 class SpecError(ValueError):
@@ -152,6 +172,19 @@ class TransferSpec:
     final_longitude: str = 'fixed'
     angular_range: str = 'fixed'
     time_of_flight_days: float = None
+    epoch_utc: str = None
+    third_body: tuple = ()
+    eclipses: str = 'none'
+
+    @property
+    def time_dependent(self):
+        """Tell whether a force of the spec depends on time (a third body or the shadow)."""
+        return bool(self.third_body) or self.eclipses != 'none'
+
+    @property
+    def epoch_tdb_jd(self):
+        """Return the departure epoch as a TDB Julian date [days], None without an epoch."""
+        return None if self.epoch_utc is None else epoch_tdb_jd(self.epoch_utc)
 
     @property
     def units(self):
@@ -191,6 +224,13 @@ class TransferSpec:
         craft = {k: v for k, v in vars(self.spacecraft).items() if v is not None}
         timed = ({} if self.time_of_flight_days is None
                  else {'time_of_flight_days': self.time_of_flight_days})
+        sky = {}
+        if self.epoch_utc is not None:
+            sky['epoch_utc'] = self.epoch_utc
+        if self.third_body:
+            sky['third_body'] = {body: body in self.third_body for body in THIRD_BODIES}
+        if self.eclipses != 'none':
+            sky['eclipses'] = self.eclipses
         return {'name': self.name, 'problem': self.problem, 'revolutions': self.revolutions,
                 'final_longitude': self.final_longitude, 'angular_range': self.angular_range,
                 **timed,
@@ -198,7 +238,7 @@ class TransferSpec:
                                  'j2': self.j2, 'j2_radius_km': self.j2_radius_km},
                 'initial_orbit': orbit(self.initial_orbit, True),
                 'target_orbit': orbit(self.target_orbit, False),
-                'spacecraft': craft, 'solver': dict(self.solver)}
+                'spacecraft': craft, **sky, 'solver': dict(self.solver)}
 
 
 def _number(value, name, low=None, high=None, low_open=False, high_open=False):
@@ -323,7 +363,87 @@ def _solver_settings(data, name):
 
 TOP_KEYS = ('name', 'problem', 'revolutions', 'final_longitude', 'angular_range',
             'time_of_flight_days', 'central_body', 'initial_orbit', 'target_orbit', 'spacecraft',
-            'solver')
+            'epoch_utc', 'third_body', 'eclipses', 'solver')
+
+
+def epoch_tdb_jd(epoch_utc):
+    """
+    TDB Julian date [days] of an ISO 8601 UTC epoch: UTC -> TAI -> TT -> TDB (pyerfa).
+
+    TT = TAI + 32.184 s with the leap seconds of erfa; TDB - TT the geocentric periodic term
+    of erfa.dtdb (Fairhead & Bretagnon 1990, at most 1.7 ms).
+    """
+    moment = datetime.datetime.fromisoformat(epoch_utc)
+    seconds = moment.second + moment.microsecond * 1e-6
+    utc1, utc2 = erfa.dtf2d('UTC', moment.year, moment.month, moment.day, moment.hour,
+                            moment.minute, seconds)
+    tt1, tt2 = erfa.taitt(*erfa.utctai(utc1, utc2))
+    day_fraction = (moment.hour * 3600.0 + moment.minute * 60.0 + seconds) / 86400.0
+    return float(tt1 + tt2 + erfa.dtdb(tt1, tt2, day_fraction, 0.0, 0.0, 0.0) / 86400.0)
+
+
+def epoch_tt(epoch_utc):
+    """Return the TT date and time (datetime, microseconds) of an ISO 8601 UTC epoch."""
+    moment = datetime.datetime.fromisoformat(epoch_utc)
+    seconds = moment.second + moment.microsecond * 1e-6
+    utc1, utc2 = erfa.dtf2d('UTC', moment.year, moment.month, moment.day, moment.hour,
+                            moment.minute, seconds)
+    year, month, day, (hour, minute, second, fraction) = erfa.d2dtf(
+        'TT', 6, *erfa.taitt(*erfa.utctai(utc1, utc2)))
+    return datetime.datetime(int(year), int(month), int(day), int(hour), int(minute),
+                             int(second), int(fraction))
+
+
+def _epoch(value):
+    """Validate epoch_utc (ISO 8601 text, or the datetime YAML reads from it): ISO text."""
+    if isinstance(value, datetime.datetime):
+        moment = value
+    elif isinstance(value, datetime.date):
+        moment = datetime.datetime(value.year, value.month, value.day)
+    elif isinstance(value, str):
+        try:
+            moment = datetime.datetime.fromisoformat(value.strip().replace('Z', '+00:00'))
+        except ValueError:
+            raise SpecError('epoch_utc', f'must be an ISO 8601 UTC date and time such as '
+                            f'2027-03-20T12:00:00, got {value!r}') from None
+    else:
+        raise SpecError('epoch_utc', f'must be an ISO 8601 UTC date and time, got {value!r}')
+    if moment.tzinfo is not None:
+        if moment.utcoffset() != datetime.timedelta(0):
+            raise SpecError('epoch_utc', f'must be in UTC (no offset), got {value!r}')
+        moment = moment.replace(tzinfo=None)
+    low, high = EPOCH_RANGE_UTC
+    if not low <= moment < high:
+        raise SpecError('epoch_utc', f'{moment.isoformat()} is outside the range of the '
+                        f'ephemeris, {low.isoformat()} to {high.isoformat()}')
+    return moment.isoformat()
+
+
+def _sky(data):
+    """Validate epoch_utc, third_body and eclipses: (epoch text or None, bodies, model)."""
+    bodies = data.get('third_body')
+    bodies = _section({} if bodies is None else bodies, 'third_body', THIRD_BODIES)
+    for body, on in bodies.items():
+        if not isinstance(on, bool):
+            raise SpecError(f'third_body.{body}', f'must be true or false, got {on!r}')
+    bodies = tuple(body for body in THIRD_BODIES if bodies.get(body, False))
+    eclipses = data.get('eclipses', 'none')
+    if eclipses not in ECLIPSE_MODELS:
+        raise SpecError('eclipses', f'must be one of {", ".join(ECLIPSE_MODELS)}, '
+                        f'got {eclipses!r}')
+    for key, on in (('third_body', bodies), ('eclipses', eclipses != 'none')):
+        if on and not SKY_MODELS:
+            raise SpecError(key, 'not available in this build: the models of the Sun, the '
+                            'Moon and the shadow are not in it yet')
+    epoch = data.get('epoch_utc')
+    if epoch is None:
+        if bodies or eclipses != 'none':
+            raise SpecError('epoch_utc', 'is required with third_body or eclipses (the Sun '
+                            'and the Moon move: the forces depend on the date)')
+        return None, bodies, eclipses
+    return _epoch(epoch), bodies, eclipses
+
+
 END_CHOICES = ('fixed', 'free')
 """Values of final_longitude and angular_range."""
 
@@ -383,8 +503,10 @@ def parse(data):
     solver = _solver_settings(data.get('solver'), 'solver')
     coplanar = initial.inclination_deg == 0.0 == target.inclination_deg
     final_longitude, angular_range, days = _end_conditions(data, problem, coplanar)
+    epoch, bodies, eclipses = _sky(data)
     return TransferSpec(name, problem, revolutions, mu, radius, initial, target, spacecraft,
-                        solver, j2, j2_radius, final_longitude, angular_range, days)
+                        solver, j2, j2_radius, final_longitude, angular_range, days, epoch,
+                        bodies, eclipses)
 
 
 def set_path(data, dotted_key, value):
