@@ -38,7 +38,7 @@ import erfa
 import numpy as np
 import yaml
 
-from . import elements, problems
+from . import elements, epochs, problems
 from .limits import MAX_REVOLUTIONS, MIN_REVOLUTIONS
 from .units import CanonicalUnits, G0_M_S2
 
@@ -96,9 +96,6 @@ ECLIPSE_MODELS = ('none', 'cylindrical', 'conical')
 """Values of `eclipses`: no shadow, the cylindrical or the conical shadow of the Earth."""
 THIRD_BODIES = ('sun', 'moon')
 """Keys of `third_body`."""
-EPOCH_RANGE_UTC = (datetime.datetime(1960, 1, 1), datetime.datetime(2100, 1, 1))
-"""Accepted departure epochs (UTC): from 1960 (UTC in erfa's leap-second table) to the end of
-the certificate's ephemerides (pyerfa epv00, moon98: to 2100)."""
 
 
 class SpecError(ValueError):
@@ -367,59 +364,42 @@ TOP_KEYS = ('name', 'problem', 'revolutions', 'final_longitude', 'angular_range'
 
 
 def epoch_tdb_jd(epoch_utc):
-    """
-    TDB Julian date [days] of an ISO 8601 UTC epoch: UTC -> TAI -> TT -> TDB (pyerfa).
-
-    TT = TAI + 32.184 s with the leap seconds of erfa; TDB - TT the geocentric periodic term
-    of erfa.dtdb (Fairhead & Bretagnon 1990, at most 1.7 ms).
-    """
-    moment = datetime.datetime.fromisoformat(epoch_utc)
-    seconds = moment.second + moment.microsecond * 1e-6
-    utc1, utc2 = erfa.dtf2d('UTC', moment.year, moment.month, moment.day, moment.hour,
-                            moment.minute, seconds)
-    tt1, tt2 = erfa.taitt(*erfa.utctai(utc1, utc2))
-    day_fraction = (moment.hour * 3600.0 + moment.minute * 60.0 + seconds) / 86400.0
-    return float(tt1 + tt2 + erfa.dtdb(tt1, tt2, day_fraction, 0.0, 0.0, 0.0) / 86400.0)
+    """Return the TDB Julian date [days] of an ISO 8601 UTC epoch (`epochs.parse_utc`)."""
+    return epochs.parse_utc(epoch_utc).tdb
 
 
 def epoch_tt(epoch_utc):
     """Return the TT date and time (datetime, microseconds) of an ISO 8601 UTC epoch."""
-    moment = datetime.datetime.fromisoformat(epoch_utc)
-    seconds = moment.second + moment.microsecond * 1e-6
-    utc1, utc2 = erfa.dtf2d('UTC', moment.year, moment.month, moment.day, moment.hour,
-                            moment.minute, seconds)
     year, month, day, (hour, minute, second, fraction) = erfa.d2dtf(
-        'TT', 6, *erfa.taitt(*erfa.utctai(utc1, utc2)))
+        'TT', 6, *epochs.parse_utc(epoch_utc).tt_jd)
     return datetime.datetime(int(year), int(month), int(day), int(hour), int(minute),
                              int(second), int(fraction))
 
 
-def _epoch(value):
-    """Validate epoch_utc (ISO 8601 text, or the datetime YAML reads from it): ISO text."""
-    if isinstance(value, datetime.datetime):
-        moment = value
-    elif isinstance(value, datetime.date):
-        moment = datetime.datetime(value.year, value.month, value.day)
-    elif isinstance(value, str):
-        try:
-            moment = datetime.datetime.fromisoformat(value.strip().replace('Z', '+00:00'))
-        except ValueError:
-            raise SpecError('epoch_utc', f'must be an ISO 8601 UTC date and time such as '
-                            f'2027-03-20T12:00:00, got {value!r}') from None
-    else:
-        raise SpecError('epoch_utc', f'must be an ISO 8601 UTC date and time, got {value!r}')
-    if moment.tzinfo is not None:
-        if moment.utcoffset() != datetime.timedelta(0):
-            raise SpecError('epoch_utc', f'must be in UTC (no offset), got {value!r}')
-        moment = moment.replace(tzinfo=None)
-    low, high = EPOCH_RANGE_UTC
-    if not low <= moment < high:
-        raise SpecError('epoch_utc', f'{moment.isoformat()} is outside the range of the '
-                        f'ephemeris, {low.isoformat()} to {high.isoformat()}')
-    return moment.isoformat()
+def _epoch(value, days):
+    """
+    Validate epoch_utc (ISO 8601 UTC text, or the datetime YAML reads from it): its text.
+
+    The epoch and, with a fixed flight time `days`, the arrival must lie in the range of the
+    ephemerides (`epochs.EPOCH_RANGE_UTC`).
+    """
+    if isinstance(value, datetime.datetime) and value.utcoffset() in (None, datetime.timedelta(0)):
+        value = value.replace(tzinfo=None).isoformat()
+    elif isinstance(value, datetime.date) and not isinstance(value, datetime.datetime):
+        value = value.isoformat()
+    if not isinstance(value, str):
+        raise SpecError('epoch_utc', f'must be an ISO 8601 UTC date and time such as '
+                        f'2027-03-20T12:00:00, got {value!r}')
+    try:
+        epoch = epochs.parse_utc(value)
+        if days is not None:
+            epochs.check_span(epoch, days * 86400.0)
+    except ValueError as error:
+        raise SpecError('epoch_utc', str(error)) from None
+    return value.strip()
 
 
-def _sky(data):
+def _sky(data, days):
     """Validate epoch_utc, third_body and eclipses: (epoch text or None, bodies, model)."""
     bodies = data.get('third_body')
     bodies = _section({} if bodies is None else bodies, 'third_body', THIRD_BODIES)
@@ -441,7 +421,7 @@ def _sky(data):
             raise SpecError('epoch_utc', 'is required with third_body or eclipses (the Sun '
                             'and the Moon move: the forces depend on the date)')
         return None, bodies, eclipses
-    return _epoch(epoch), bodies, eclipses
+    return _epoch(epoch, days), bodies, eclipses
 
 
 END_CHOICES = ('fixed', 'free')
@@ -503,7 +483,7 @@ def parse(data):
     solver = _solver_settings(data.get('solver'), 'solver')
     coplanar = initial.inclination_deg == 0.0 == target.inclination_deg
     final_longitude, angular_range, days = _end_conditions(data, problem, coplanar)
-    epoch, bodies, eclipses = _sky(data)
+    epoch, bodies, eclipses = _sky(data, days)
     return TransferSpec(name, problem, revolutions, mu, radius, initial, target, spacecraft,
                         solver, j2, j2_radius, final_longitude, angular_range, days, epoch,
                         bodies, eclipses)

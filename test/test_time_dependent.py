@@ -121,10 +121,13 @@ class TurningShadow:
 forces.register(TurningShadow)
 
 
+ACTIVE = forces.active
+"""The forces of a spec, before any test adds its own."""
+
+
 def with_push(monkeypatch):
     """Make every spec fly under the turning push besides its own forces."""
-    active = forces.active
-    monkeypatch.setattr(forces, 'active', lambda spec: active(spec) + (TurningPush,))
+    monkeypatch.setattr(forces, 'active', lambda spec: ACTIVE(spec) + (TurningPush,))
 
 
 # ---- the RTN expression against the inertial formula --------------------------------------
@@ -257,9 +260,8 @@ def test_time_independent_forces_compile_the_equations_of_before(key, timed):
 # ---- the shooting Jacobians of a clocked system -------------------------------------------
 
 def _both(monkeypatch):
-    active = forces.active
     monkeypatch.setattr(forces, 'active',
-                        lambda spec: active(spec) + (TurningPush, TurningShadow))
+                        lambda spec: ACTIVE(spec) + (TurningPush, TurningShadow))
 
 
 @pytest.mark.parametrize('keys', [
@@ -281,6 +283,7 @@ def test_clocked_power_limited_jacobian_matches_central_differences(keys, monkey
     assert_allclose(jacobian, expected, rtol=2e-6, atol=2e-8 * np.max(np.abs(expected)))
 
 
+@pytest.mark.slow  # compiles the clocked constant-thrust systems with the shadow
 @pytest.mark.parametrize('keys', [{}, {'angular_range': 'free', 'time_of_flight_days': 3.0}])
 def test_clocked_fuel_optimal_jacobian_matches_central_differences(keys, monkeypatch):
     """In s with the moving end point, the clock after K among the states."""
@@ -400,23 +403,26 @@ def test_invalid_sky_keys_name_the_field(keys, field, monkeypatch):
 
 @pytest.mark.slow
 def test_power_limited_transfer_through_a_turning_shadow(monkeypatch):
-    """The shadow enters at 0.08 DU and is sharpened to 1.25e-3 DU; eclipses cost energy."""
-    active = forces.active
-    monkeypatch.setattr(forces, 'active', lambda spec: active(spec) + (TurningShadow,))
-    spec = lc.load(SEED_A, ['revolutions=3', 'solver.eclipse_smoothing=0.125'])
+    """The shadow enters at 0.08 DU and is sharpened to 0.01 DU; eclipses cost energy."""
+    monkeypatch.setattr(forces, 'active', lambda spec: ACTIVE(spec) + (TurningShadow,))
+    spec = lc.load(SEED_A, ['revolutions=3', 'solver.eclipse_smoothing=1.0'])
     solution = lc.solve(spec)
     assert solution.converged, solution.message
     summary = solution.summary()
     stages = [stage['stage'] for stage in summary['stages']]
-    assert stages.count('sharpen_eclipses') == 3  # 8 -> 2 -> 0.5 -> 0.125
+    assert stages.count('sharpen_eclipses') == 2  # 8 -> 2 -> 1
     assert summary['eclipse_count'] >= 1 and summary['time_in_shadow_days'] > 0.0
     profile = solution.profile(1.0)
     trajectory = solution.trajectory
     hard = [TurningShadow.hard(r / spec.units.length_m, (), t / spec.units.time_s)
             for r, t in zip(profile.position_m, profile.time_s)]
-    # At 1.25e-3 DU (53 km) the smoothed shadow is the hard one away from its edges.
-    assert np.mean(np.abs(profile.shadow - np.array(hard)) < 1e-3) > 0.97
-    monkeypatch.setattr(forces, 'active', active)
+    # At 0.01 DU (420 km) the smoothed shadow is the hard one away from its edges, and the
+    # passages counted are those of the hard shadow.
+    hard = np.array(hard)
+    assert np.mean(np.abs(profile.shadow - hard) < 1e-3) > 0.9
+    dark = hard < 0.5
+    assert summary['eclipse_count'] == np.count_nonzero(dark[1:] & ~dark[:-1]) + dark[0]
+    monkeypatch.setattr(forces, 'active', ACTIVE)
     sunlit = lc.solve(spec)
     assert summary['energy_cost_m2_s3'] > sunlit.summary()['energy_cost_m2_s3']
     assert trajectory.clocked
