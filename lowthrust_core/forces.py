@@ -135,9 +135,17 @@ def register(force):
     return force
 
 
+SKY = {'sun': 'sun', 'moon': 'moon', 'cylindrical': 'shadow_cylindrical',
+       'conical': 'shadow_conical'}
+"""Names of the forces of the spec's third_body and eclipses keys (`third_body`, `shadow`,
+registered by `spec`, the module that reads those keys)."""
+
+
 def active(spec):
     """Return the perturbations of a spec as a tuple of classes (empty: Keplerian)."""
-    return (J2,) if spec.j2 != 0.0 else ()
+    steady = (J2,) if spec.j2 != 0.0 else ()
+    sky = tuple(spec.third_body) + (() if spec.eclipses == 'none' else (spec.eclipses,))
+    return steady + by_names(tuple(SKY[key] for key in sky))
 
 
 def names(perturbations):

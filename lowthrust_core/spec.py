@@ -38,7 +38,7 @@ import erfa
 import numpy as np
 import yaml
 
-from . import elements, epochs, problems
+from . import elements, epochs, forces, problems, shadow, third_body
 from .limits import MAX_REVOLUTIONS, MIN_REVOLUTIONS
 from .units import CanonicalUnits, G0_M_S2
 
@@ -89,9 +89,8 @@ SOLVER_LIMITS = {
     'homotopy': ('hamiltonian', 'petukhov_eq30'),
     'eclipse_smoothing': (1e-3, 10.0),
 }
-SKY_MODELS = False
-"""Whether the models of the Sun, the Moon and the shadow are in this build (`forces.active`
-lists them); without them third_body and eclipses are refused."""
+for _model in (third_body.Sun, third_body.Moon, shadow.Cylindrical, shadow.Conical):
+    forces.register(_model)  # the forces third_body and eclipses switch on (forces.active)
 ECLIPSE_MODELS = ('none', 'cylindrical', 'conical')
 """Values of `eclipses`: no shadow, the cylindrical or the conical shadow of the Earth."""
 THIRD_BODIES = ('sun', 'moon')
@@ -411,10 +410,6 @@ def _sky(data, days):
     if eclipses not in ECLIPSE_MODELS:
         raise SpecError('eclipses', f'must be one of {", ".join(ECLIPSE_MODELS)}, '
                         f'got {eclipses!r}')
-    for key, on in (('third_body', bodies), ('eclipses', eclipses != 'none')):
-        if on and not SKY_MODELS:
-            raise SpecError(key, 'not available in this build: the models of the Sun, the '
-                            'Moon and the shadow are not in it yet')
     epoch = data.get('epoch_utc')
     if epoch is None:
         if bodies or eclipses != 'none':

@@ -1,7 +1,8 @@
 """
 Solution files: write a Solution to a directory, read it back, warm-start from it.
 
-A solution directory holds (`save` writes, `load` reads):
+A solution directory holds (`save` writes, `load` reads; `file_names.SOLUTION_FILES` is the
+list, which `solve --help` prints):
 
 - `summary.json`: `Solution.summary()`, the JSON of `solve --json` (non-finite numbers null).
 - `profile.csv`: the transfer history sampled uniformly in K (PROFILE_STEP_DEG), one row per
@@ -13,12 +14,14 @@ A solution directory holds (`save` writes, `load` reads):
 - `switching.csv` (fuel-optimal only): S, throttle and K sampled uniformly in the
   regularised variable s of the solver (`ConstantThrustTrajectory.sample_in_s`).
 - `spec.yaml`: the request, `TransferSpec.as_dict()` (reads back with `lowthrust_core.load`).
-- `trajectory.oem` and `trajectory.ocm.xml`: the CCSDS orbit ephemeris and orbit
-  comprehensive messages of the profile (states, thrust arcs, acceleration and mass; see
-  `ccsds` for the frame and the epoch convention).
+- `trajectory.oem`, `trajectory.oem.xml`, `trajectory.ocm` and `trajectory.ocm.xml`: the
+  CCSDS orbit ephemeris and orbit comprehensive messages of the profile in KVN and XML
+  (states, thrust arcs, acceleration and mass; see `ccsds` for the frame and the epoch
+  convention).
 - `costates.json`: the initial costates (canonical units, solver scaling) with the problem,
   the outcome of the solve and the canonical units, everything `lc.solve(spec,
-  initial_costates=...)` needs to restart.
+  initial_costates=...)` needs to restart; with K_f and the time costate
+  (`restart_costates`), the point a failed solve had reached, from which it resumes.
 
 `save` writes the whole directory at once through a temporary sibling and renames
 (`atomic.replace_directory`), so after a crash at any moment the directory is the previous
@@ -34,7 +37,8 @@ import pathlib
 import numpy as np
 import yaml
 
-from . import atomic, ccsds, dynamics, spec as spec_module
+from . import atomic, ccsds, dynamics, file_names, spec as spec_module
+from .file_names import COSTATES_FILE, PROFILE_FILE, SPEC_FILE, SUMMARY_FILE, SWITCHING_FILE
 from .profile import Columns, SKY_COLUMNS
 
 FORMAT = 'lowthrust-solution'
@@ -45,12 +49,6 @@ PROFILE_STEP_DEG = 1.0
 """Sampling step of profile.csv [deg of K]: 360 samples per revolution, like the certificate."""
 SWITCHING_SAMPLES_PER_REVOLUTION = 360
 """Samples of switching.csv per revolution of K, uniform in s."""
-
-SUMMARY_FILE = 'summary.json'
-PROFILE_FILE = 'profile.csv'
-SWITCHING_FILE = 'switching.csv'
-SPEC_FILE = 'spec.yaml'
-COSTATES_FILE = 'costates.json'
 
 PROFILE_UNITS = {
     'time_s': 's', 'time_days': 'day', 'k_rad': 'rad', 'revolutions': '1',
@@ -166,6 +164,35 @@ class SavedSolution:
         """Tell whether the saved solve converged."""
         return bool(self.restart['converged'])
 
+    def warm_start(self, spec):
+        """
+        Return the initial costates a solve of `spec` starts from (`solver.solve`).
+
+        The saved `restart_costates` (costates, then K_f and the time costate: the point a
+        failed solve had reached) when `spec` frees the same end quantities as the saved
+        spec, else the costates alone. A constant-thrust solve stopped before its first
+        constant-thrust step (6 costates, or 7 with l_m = 0: the power-limited solution the
+        constant-thrust stages start from) gives its six power-limited costates, from which
+        the power-limited stage restarts and the constant-thrust stages follow; None (a
+        start from zero costates) when `spec` frees both the range and the final longitude,
+        whose path starts from zero costates only (`solver.solve`).
+        """
+        restart = self.restart.get('restart_costates')
+        count = len(dynamics.COSTATE_NAMES)
+        if spec.problem != 'power_limited' and (len(self.costates) == count
+                                                or self.costates[count] == 0.0):
+            if spec.angular_range == 'free' == spec.final_longitude:
+                return None
+            return self.costates[:count]
+        if restart is None or _end_unknowns(spec) != _end_unknowns(self.spec):
+            return self.costates
+        return np.array(restart, dtype=float)
+
+
+def _end_unknowns(spec):
+    """Unknowns past the costates of a spec: (K_f of a free range, l_t of a fixed time)."""
+    return spec.angular_range == 'free', spec.time_of_flight_days is not None
+
 
 def json_ready(value):
     """Return value as strict-JSON types: numpy scalars and arrays as Python, non-finite None."""
@@ -227,11 +254,13 @@ def switching_columns(solution, samples_per_revolution=SWITCHING_SAMPLES_PER_REV
     :return: dict column name -> (n,) array in the order of SWITCHING_UNITS, or None when the
         solution has no regularised variable (power-limited, minimum-time).
     """
-    count = max(2, int(math.ceil(samples_per_revolution * solution.spec.revolutions)) + 1)
+    geometry = solution.trajectory.geometry  # the range flown (a free range's optimised one)
+    revolutions = (geometry.kf - geometry.k0) / (2.0 * math.pi)
+    count = max(2, int(math.ceil(samples_per_revolution * revolutions)) + 1)
     samples = solution.trajectory.sample_in_s(count)
     if samples is None:
         return None
-    k0 = solution.trajectory.geometry.k0
+    k0 = geometry.k0
     return {'s_canonical': samples['s'], 'k_rad': samples['k'],
             'revolutions': (samples['k'] - k0) / (2.0 * math.pi),
             SWITCHING_COLUMN: samples['switching'], 'throttle': samples['throttle']}
@@ -243,10 +272,14 @@ def restart_record(solution):
 
     The costates are canonical (units below) in the solver's scaling (sigma = T c, see
     `dynamics.power_limited_hamiltonian`); 6 for power_limited, 7 (with l_m) otherwise.
+    `restart_costates` follows them with K_f [rad] (a free range) and the time costate (a
+    fixed time): `Solution.restart_costates`, for a failed solve those of the last point
+    it reached (a constant-thrust solve stopped in its power-limited stages: 6 costates).
     """
     units = solution.spec.units
     geometry = solution.trajectory.geometry
     costates = [float(c) for c in solution.costates]
+    time_costate = solution.trajectory.time_costate
     return {
         'format': FORMAT, 'format_version': FORMAT_VERSION,
         'name': solution.spec.name, 'problem': solution.spec.problem,
@@ -257,12 +290,16 @@ def restart_record(solution):
         'message': solution.message, 'tau': float(solution.tau),
         'max_residual': float(solution.max_residual),
         'k0_rad': float(geometry.k0), 'kf_rad': float(geometry.kf),
+        'time_costate': None if time_costate is None else float(time_costate),
+        'restart_costates': [float(c) for c in solution.restart_costates()],
         'canonical_units': {'length_m': units.length_m, 'time_s': units.time_s,
                             'mass_kg': units.mass_kg, 'mu_m3_s2': units.mu_m3_s2},
         'solver': dict(solution.spec.solver),
-        'restart': 'lowthrust_core.solve(spec, initial_costates=costates): 6 costates '
-                   'restart the power-limited continuation from them, 7 are corrected by '
-                   'Newton on the final constant-thrust problem',
+        'restart': 'lowthrust_core.solve(spec, initial_costates=restart_costates) resumes '
+                   '(solve --warm-start DIR): 6 costates restart the power-limited '
+                   'continuation from them, 7 are corrected by Newton on the final '
+                   'constant-thrust problem, 7 followed by K_f and the time costate continue '
+                   'the end conditions from there',
     }
 
 
@@ -347,22 +384,22 @@ def departure_epoch(spec, epoch):
 
 def solution_texts(solution, summary=None, step_deg=PROFILE_STEP_DEG,
                    epoch=ccsds.DEFAULT_EPOCH):
-    """Return [(file name, text)] of a solution directory, costates.json last."""
+    """Return [(file name, text)] of a solution directory in the order of SOLUTION_FILES."""
     summary = json_ready(solution.summary() if summary is None else summary)
     profile = profile_columns(solution, step_deg)
-    texts = [
-        (SPEC_FILE, yaml.safe_dump(json_ready(solution.spec.as_dict()), sort_keys=False)),
-        (SUMMARY_FILE, json.dumps(summary, indent=1, allow_nan=False) + '\n'),
-        (PROFILE_FILE, format_csv(profile)),
-    ]
+    texts = {
+        SPEC_FILE: yaml.safe_dump(json_ready(solution.spec.as_dict()), sort_keys=False),
+        SUMMARY_FILE: json.dumps(summary, indent=1, allow_nan=False) + '\n',
+        PROFILE_FILE: format_csv(profile),
+        **dict(ccsds.message_texts(solution.spec, summary, profile,
+                                   departure_epoch(solution.spec, epoch))),
+        COSTATES_FILE: json.dumps(json_ready(restart_record(solution)), indent=1,
+                                  allow_nan=False) + '\n',
+    }
     switching = switching_columns(solution)
     if switching is not None:
-        texts.append((SWITCHING_FILE, format_csv(switching)))
-    texts.extend(ccsds.message_texts(solution.spec, summary, profile,
-                                     departure_epoch(solution.spec, epoch)))
-    texts.append((COSTATES_FILE, json.dumps(json_ready(restart_record(solution)), indent=1,
-                                            allow_nan=False) + '\n'))
-    return texts
+        texts[SWITCHING_FILE] = format_csv(switching)
+    return [(name, texts[name]) for name, _ in file_names.SOLUTION_FILES if name in texts]
 
 
 def _read_json(path):

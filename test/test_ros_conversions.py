@@ -14,7 +14,7 @@ from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticStatus
 import lowthrust_core as lc
 from lowthrust_core import spec as core_spec
-from lowthrust_ros import conversions, parameters
+from lowthrust_ros import conversions, parameters, workspace
 from lowthrust_ros.worker import solve_request
 import numpy as np
 from numpy.testing import assert_allclose
@@ -194,6 +194,33 @@ def test_worker_request_succeeds_with_progress_and_profile():
     assert math.isclose(float(profile.mass_kg[0]), 1000.0)
 
 
+def test_worker_passes_the_solver_progress_detail_through(monkeypatch):
+    """The detail of solve's progress hook reaches the events (the worker's own elapsed_s)."""
+    real_solve = lc.solve
+    details = []
+
+    def solve_saying_where(spec, progress, cancel):
+        def hook(tau, residual, step, stage, propagations, detail):
+            details.append(detail)
+            progress(tau, residual, step, stage, propagations,
+                     dict(detail, revolutions=3.0 + tau, cost_name='energy_cost_m2_s3'))
+        return real_solve(spec, progress=hook, cancel=cancel)
+
+    monkeypatch.setattr(lc, 'solve', solve_saying_where)
+    events = []
+    done = solve_request('w-4', short_transfer(), 30.0, events.append, lambda: False)
+    assert done[2] == 'succeeded', done[3]
+    assert details and all(detail['elapsed_s'] >= 0.0 for detail in details)
+    progress = [event[2] for event in events]
+    assert len(progress) == len(details)
+    assert [values['revolutions'] for values in progress] == [
+        3.0 + values['tau'] for values in progress]
+    assert all(values['cost_name'] == 'energy_cost_m2_s3' for values in progress)
+    elapsed = [values['elapsed_s'] for values in progress]
+    assert elapsed == sorted(elapsed)  # Measured by the worker from the request's start.
+    assert elapsed[-1] >= details[-1]['elapsed_s'] - 1e-6
+
+
 def test_worker_request_cancelled_and_failed_are_results():
     cancelled = solve_request('w-2', short_transfer(), 10.0, lambda event: None, lambda: True)
     assert cancelled[2] == 'cancelled' and cancelled[5] is None
@@ -203,6 +230,37 @@ def test_worker_request_cancelled_and_failed_are_results():
     failed = solve_request('w-3', broken, 10.0, lambda event: None, lambda: False)
     assert failed[2] == 'failed' and 'revolutions' in failed[3]
     assert failed[4]['error'] == failed[3]
+
+
+def make_files(root, *names):
+    for name in names:
+        path = root / name
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text('')
+
+
+def test_build_command_names_the_clone_of_the_workspace_as_colcon_crawls(tmp_path):
+    ws = tmp_path / 'ws'
+    make_files(ws, 'install/.colcon_install_layout', 'install/lowthrust_ros/share/x',
+               'src/other/package.xml', 'src/other/lowthrust/package.xml',
+               'src/lowthrust/package.xml', 'src/lowthrust/lowthrust_interfaces/package.xml',
+               # Copies colcon does not crawl, met first in sorted order.
+               'build/COLCON_IGNORE', 'build/lowthrust/package.xml',
+               'build/lowthrust/lowthrust_interfaces/package.xml',
+               '.hidden/lowthrust/package.xml',
+               '.hidden/lowthrust/lowthrust_interfaces/package.xml')
+    expected = f'cd {ws} && colcon build --base-paths src src/lowthrust/lowthrust_interfaces'
+    assert workspace.build_command(str(ws / 'install' / 'lowthrust_ros')) == expected
+    merged = tmp_path / 'merged'
+    make_files(merged, 'install/.colcon_install_layout', 'lowthrust/package.xml',
+               'lowthrust/lowthrust_interfaces/package.xml')
+    assert workspace.build_command(str(merged / 'install')) == (
+        f'cd {merged} && colcon build --base-paths . lowthrust/lowthrust_interfaces')
+    assert workspace.build_command(str(tmp_path / 'elsewhere' / 'lowthrust_ros')) == (
+        workspace.GENERIC_COMMAND)
+    (ws / 'src' / 'lowthrust' / 'lowthrust_interfaces' / 'package.xml').unlink()
+    assert workspace.build_command(str(ws / 'install' / 'lowthrust_ros')) == (
+        workspace.GENERIC_COMMAND)
 
 
 def test_parameter_types_map_to_ros_types():

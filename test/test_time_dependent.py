@@ -365,8 +365,7 @@ def test_epoch_is_converted_to_tdb_once():
     assert abs(jd - 2451545.0) * 86400.0 < 2e-3
 
 
-def test_sky_keys_round_trip_and_default_off(monkeypatch):
-    monkeypatch.setattr(spec_module, 'SKY_MODELS', True)
+def test_sky_keys_round_trip_and_default_off():
     spec = lc.parse(base_dict(epoch_utc='2027-03-20T12:00:00', third_body={'sun': True},
                               eclipses='conical'))
     assert spec.third_body == ('sun',) and spec.eclipses == 'conical' and spec.time_dependent
@@ -392,8 +391,7 @@ def test_sky_keys_round_trip_and_default_off(monkeypatch):
     ({'solver': {'eclipse_smoothing': 0.0}}, 'solver.eclipse_smoothing'),
     ({'solver': {'eclipse_smoothing': 20.0}}, 'solver.eclipse_smoothing'),
 ])
-def test_invalid_sky_keys_name_the_field(keys, field, monkeypatch):
-    monkeypatch.setattr(spec_module, 'SKY_MODELS', True)
+def test_invalid_sky_keys_name_the_field(keys, field):
     with pytest.raises(lc.SpecError) as error:
         lc.parse(base_dict(**keys))
     assert error.value.field == field
