@@ -30,16 +30,49 @@ def _why_missing(error):
     return f'{type(error).__name__}: {error}'
 
 
-try:
-    from lowthrust_interfaces.action import OptimiseTransfer
-    from lowthrust_interfaces.srv import PlanTransfer, ValidateTransfer
-except ImportError as error:
-    OptimiseTransfer = PlanTransfer = ValidateTransfer = None
-    MISSING = _why_missing(error)
-else:
-    MISSING = None
-AVAILABLE = MISSING is None
-"""Whether the package lowthrust_interfaces (its generated Python modules) is installed."""
+TYPED_CLASSES = ('OptimiseTransfer', 'PlanTransfer', 'ValidateTransfer')
+"""The message classes of lowthrust_interfaces, attributes of this module (None if missing)."""
+
+
+def _load():
+    """
+    Import the typed interfaces: (dict of the classes, None), or (None, why they are missing).
+
+    A failed import leaves nothing of lowthrust_interfaces in sys.modules, so that a later
+    look, after a build was put on sys.path (a test's workspace), finds it.
+    """
+    try:
+        from lowthrust_interfaces.action import OptimiseTransfer
+        from lowthrust_interfaces.srv import PlanTransfer, ValidateTransfer
+    except ImportError as error:
+        missing = _why_missing(error)
+        for name in [name for name in sys.modules if name.split('.')[0] ==
+                     'lowthrust_interfaces']:
+            del sys.modules[name]
+        return None, missing
+    return {'OptimiseTransfer': OptimiseTransfer, 'PlanTransfer': PlanTransfer,
+            'ValidateTransfer': ValidateTransfer}, None
+
+
+def __getattr__(name):
+    """
+    Resolve `AVAILABLE`, `MISSING` and the classes of TYPED_CLASSES on use.
+
+    Found once, they are kept (module globals); missing, they are looked for again at the
+    next use. AVAILABLE tells whether the generated Python modules of lowthrust_interfaces
+    are installed, MISSING why not (None when they are).
+    """
+    if name not in TYPED_CLASSES + ('AVAILABLE', 'MISSING'):
+        raise AttributeError(f'module {__name__!r} has no attribute {name!r}')
+    classes, missing = _load()
+    if classes is not None:
+        globals().update(classes, AVAILABLE=True, MISSING=None)
+    if name == 'AVAILABLE':
+        return classes is not None
+    if name == 'MISSING':
+        return missing
+    return None if classes is None else classes[name]
+
 
 TYPED_NAMES = ('~/optimise_transfer', '~/plan_transfer', '~/validate_transfer')
 """The action and the two services that need lowthrust_interfaces."""
@@ -70,7 +103,7 @@ def feedback(progress):
         cost, cost_name, best_revolutions, best_cost, time_of_flight_days
         (lowthrust_ros.worker, `lowthrust_core.solve`'s progress detail).
     """
-    msg = OptimiseTransfer.Feedback(
+    msg = __getattr__('OptimiseTransfer').Feedback(
         stage=str(progress.get('stage', '')), tau=float(progress['tau']),
         max_residual=float(progress['max_residual']),
         elapsed_s=float(progress['elapsed_s']),
@@ -94,7 +127,7 @@ def result(request_id, status, message, values, control=None, elements=None):
     :param elements: the ~/osculating_elements message of a converged solve, else None.
     """
     summary = {'request_id': request_id, **values, 'status': status, 'message': message}
-    msg = OptimiseTransfer.Result(
+    msg = __getattr__('OptimiseTransfer').Result(
         converged=values.get('converged') is True, status=status, message=message,
         request_id=request_id, thrust_arc_count=int(values.get('thrust_arc_count', 0)),
         certificate_passes=values.get('certificate_passes') is True,

@@ -24,7 +24,6 @@ import sys
 
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
 from lowthrust_ros import interfaces, PACKAGE, workspace
-from lowthrust_ros.interfaces import OptimiseTransfer
 from lowthrust_ros.request_client import new_request_id, OptimiserClient, solve
 import rclpy
 from rclpy.signals import SignalHandlerOptions
@@ -60,7 +59,7 @@ def request_default(timeout):
     client = OptimiserClient(context=context)
     try:
         client.wait_for_node(60.0)
-        goal = OptimiseTransfer.Goal(request_id=new_request_id('main-job'))
+        goal = interfaces.OptimiseTransfer.Goal(request_id=new_request_id('main-job'))
         return solve(client, goal, timeout)
     finally:
         client.close()

@@ -41,7 +41,6 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import lowthrust_core as lc
 from lowthrust_ros import conversions, interfaces, parameters, workspace
 from lowthrust_ros.conversions import LATCHED
-from lowthrust_ros.interfaces import OptimiseTransfer, PlanTransfer, ValidateTransfer
 from lowthrust_ros.worker import SolverWorker
 from nav_msgs.msg import Path
 from rcl_interfaces.msg import SetParametersResult
@@ -149,9 +148,10 @@ class OptimiserNode(Node):
         self.create_service(Trigger, '~/optimise', self._on_optimise)
         self.create_service(Trigger, '~/cancel', self._on_cancel)
         if interfaces.AVAILABLE:
-            self.create_service(PlanTransfer, '~/plan_transfer', self._on_plan)
-            self.create_service(ValidateTransfer, '~/validate_transfer', self._on_validate)
-            self._action = ActionServer(self, OptimiseTransfer, '~/optimise_transfer',
+            self.create_service(interfaces.PlanTransfer, '~/plan_transfer', self._on_plan)
+            self.create_service(interfaces.ValidateTransfer, '~/validate_transfer',
+                                self._on_validate)
+            self._action = ActionServer(self, interfaces.OptimiseTransfer, '~/optimise_transfer',
                                         self._execute_goal,
                                         cancel_callback=self._on_cancel_goal)
         else:

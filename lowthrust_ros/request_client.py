@@ -34,7 +34,6 @@ from action_msgs.msg import GoalStatus
 from diagnostic_msgs.msg import DiagnosticStatus
 from lowthrust_ros import conversions, interfaces, workspace
 from lowthrust_ros.conversions import LATCHED
-from lowthrust_ros.interfaces import OptimiseTransfer, PlanTransfer, ValidateTransfer
 from nav_msgs.msg import Path
 import rclpy
 from rclpy.action import ActionClient
@@ -98,10 +97,11 @@ class OptimiserClient:
         self._cancel = self.node.create_client(Trigger, f'{node_name}/cancel')
         self._plan = self._validate = self._action = None
         if self.typed:
-            self._plan = self.node.create_client(PlanTransfer, f'{node_name}/plan_transfer')
-            self._validate = self.node.create_client(ValidateTransfer,
+            self._plan = self.node.create_client(interfaces.PlanTransfer,
+                                                 f'{node_name}/plan_transfer')
+            self._validate = self.node.create_client(interfaces.ValidateTransfer,
                                                      f'{node_name}/validate_transfer')
-            self._action = ActionClient(self.node, OptimiseTransfer,
+            self._action = ActionClient(self.node, interfaces.OptimiseTransfer,
                                         f'{node_name}/optimise_transfer')
         self._condition = threading.Condition()
         self.latest = {}
@@ -191,14 +191,16 @@ class OptimiserClient:
 
     def plan(self, transfer_yaml='', overrides=(), request_id='', timeout=10.0):
         """Call ~/plan_transfer; return the response (accepted, request_id, message)."""
-        request = PlanTransfer.Request(transfer_yaml=transfer_yaml, overrides=list(overrides),
-                                       request_id=request_id)
+        request = interfaces.PlanTransfer.Request(transfer_yaml=transfer_yaml,
+                                                  overrides=list(overrides),
+                                                  request_id=request_id)
         return self._wait(self._plan.call_async(request), timeout)
 
     def validate(self, transfer_yaml='', overrides=(), request_id='', timeout=10.0):
         """Call ~/validate_transfer; return the response (valid, field, message)."""
-        request = ValidateTransfer.Request(transfer_yaml=transfer_yaml,
-                                           overrides=list(overrides), request_id=request_id)
+        request = interfaces.ValidateTransfer.Request(transfer_yaml=transfer_yaml,
+                                                      overrides=list(overrides),
+                                                      request_id=request_id)
         return self._wait(self._validate.call_async(request), timeout)
 
     # Action ---------------------------------------------------------------------------------
@@ -399,9 +401,9 @@ def main(argv=None):
         except (OSError, UnicodeDecodeError) as error:
             print(f'request: {args.transfer}: {error}', file=sys.stderr)
             return 2
-    goal = OptimiseTransfer.Goal(transfer_yaml=transfer_yaml, overrides=args.set,
-                                 request_id=args.request_id,
-                                 sample_step_deg=args.sample_step_deg)
+    goal = interfaces.OptimiseTransfer.Goal(transfer_yaml=transfer_yaml, overrides=args.set,
+                                            request_id=args.request_id,
+                                            sample_step_deg=args.sample_step_deg)
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     client = OptimiserClient(args.node)
     try:
