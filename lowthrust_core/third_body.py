@@ -208,7 +208,7 @@ def erfa_moon(values, t):
 
 
 class _ThirdBody:
-    """The protocol of a third body; a subclass names the body, its GM and its positions."""
+    """The protocol of a third body; a subclass names the body, its GM, its positions."""
 
     kind = 'acceleration'
     time_dependent = True
@@ -221,11 +221,6 @@ class _ThirdBody:
                 + (cls.gm_m3_s2 / spec.units.mu_m3_s2,))
 
     @classmethod
-    def body(cls, parameters, t):
-        """Geocentric position [DU] of the body at flight time t (expressions)."""
-        raise NotImplementedError
-
-    @classmethod
     def rtn(cls, x, K, parameters, t):
         """RTN acceleration (a_r, a_t, a_n) [DU/TU^2] at x, K and flight time t [TU]."""
         return battin_rtn(x, K, cls.body(parameters, t), parameters[3])
@@ -234,6 +229,13 @@ class _ThirdBody:
     def drift(cls, x, K, primer, parameters, t):
         """Return lambda . dx/dK = (p^2/q^3) A.a of the body's pull, A = primer."""
         return battin_drift(x, K, primer, cls.body(parameters, t), parameters[3])
+
+    @classmethod
+    def body(cls, parameters, t):
+        """Geocentric position [DU] of the body at flight time t [TU] (expressions)."""
+        epoch_jc, tu_jc, km_du = parameters[:3]
+        centuries = ephemeris.time_argument(t, epoch_jc, tu_jc)
+        return [cls.position_unit_km * km_du * s for s in cls.position(centuries)]
 
     @classmethod
     def inertial(cls, r, values, t):
@@ -249,12 +251,8 @@ class Sun(_ThirdBody):
     gm_m3_s2 = SUN_GM_M3_S2
     erfa_body = staticmethod(erfa_sun)
 
-    @classmethod
-    def body(cls, parameters, t):
-        """Geocentric Sun [DU] at flight time t [TU] (ephemeris.sun_position)."""
-        epoch_jc, tu_jc, km_du = parameters[:3]
-        centuries = ephemeris.time_argument(t, epoch_jc, tu_jc)
-        return [ephemeris.AU_KM * km_du * s for s in ephemeris.sun_position(centuries)]
+    position = staticmethod(ephemeris.sun_position)
+    position_unit_km = ephemeris.AU_KM
 
 
 class Moon(_ThirdBody):
@@ -265,9 +263,5 @@ class Moon(_ThirdBody):
     gm_m3_s2 = MOON_GM_M3_S2
     erfa_body = staticmethod(erfa_moon)
 
-    @classmethod
-    def body(cls, parameters, t):
-        """Geocentric Moon [DU] at flight time t [TU] (ephemeris.moon_position)."""
-        epoch_jc, tu_jc, km_du = parameters[:3]
-        centuries = ephemeris.time_argument(t, epoch_jc, tu_jc)
-        return [km_du * s for s in ephemeris.moon_position(centuries)]
+    position = staticmethod(ephemeris.moon_position)
+    position_unit_km = 1.0
