@@ -25,3 +25,10 @@ def forward_integrator():
               + [(t, dynamics.time_rate(x, hy.time))])
     return hy.taylor_adaptive(system, [1.0] + [0.0] * 6, tol=1e-15, compact_mode=True,
                               pars=[0.0, 0.0, 0.0])
+
+
+@pytest.fixture(scope='session')
+def ros_install(tmp_path_factory):
+    """The colcon workspace of the ROS tests, built once per session (ros_fixtures)."""
+    import ros_fixtures  # Imports rclpy: only for the tests that use it.
+    return ros_fixtures.build_install(tmp_path_factory)

@@ -1,7 +1,7 @@
 """
 Fixtures of the ROS 2 integration tests: a colcon-built workspace, nodes, clients.
 
-- `ros_install` (session): builds both packages (lowthrust_interfaces, lowthrust_ros) with
+- `ros_install` (session, conftest.py): builds both packages (lowthrust_interfaces, lowthrust_ros) with
   colcon into a temporary workspace once (scripts/build.sh, as `make run` does), gives the
   environment that sourcing its `install/setup.bash` gives, and makes the generated
   interfaces importable in the test process (`RosInstall.import_interfaces`).
@@ -110,9 +110,13 @@ class RosInstall:
                 os.path.join(share, 'config', 'optimiser.yaml'))
 
 
-@pytest.fixture(scope='session')
-def ros_install(tmp_path_factory):
-    """Build the package with colcon into a temporary workspace, once per session."""
+def build_install(tmp_path_factory):
+    """
+    Build both packages with colcon into a temporary workspace (the `ros_install` fixture).
+
+    The fixture itself is defined in conftest.py: a session fixture imported into several
+    test modules would be a fixture of each module, built once per module.
+    """
     os.environ.update(ROS_ENV)  # The test process is a ROS participant too.
     install = RosInstall(str(tmp_path_factory.mktemp('ros_ws')))
     install.build()

@@ -22,7 +22,7 @@ from hypothesis import example, given, HealthCheck, settings, strategies as st
 from lowthrust_core.spec import SOLVER_DEFAULTS
 from lowthrust_ros import conversions, parameters
 import pytest
-from ros_fixtures import module_node, ros_install  # noqa: F401 (fixture)
+from ros_fixtures import module_node
 import yaml
 
 pytestmark = pytest.mark.ros

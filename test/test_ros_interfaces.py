@@ -14,7 +14,7 @@ import subprocess
 import time
 
 import pytest
-from ros_fixtures import module_node, ros_install  # noqa: F401 (fixture)
+from ros_fixtures import module_node
 
 pytestmark = pytest.mark.ros
 

@@ -25,7 +25,7 @@ from lowthrust_ros import conversions, parameters
 from nav_msgs.msg import Path
 import pytest
 from rcl_interfaces.msg import ParameterType
-from ros_fixtures import module_node, optimiser_process, ros_install  # noqa: F401
+from ros_fixtures import module_node, optimiser_process
 from trajectory_msgs.msg import JointTrajectory
 
 pytestmark = pytest.mark.ros  # a colcon build and a running node
@@ -419,7 +419,7 @@ def test_constant_thrust_fuel_optimal_transfer(node):
     assert abs(last['a'] / geo - 1) < 1e-7 and last['e'] < 1e-7 and last['i'] < 1e-7
 
 
-def test_sigint_exits_with_code_zero(ros_install, tmp_path):  # noqa: F811 (fixture)
+def test_sigint_exits_with_code_zero(ros_install, tmp_path):
     with optimiser_process(ros_install, str(tmp_path / 'idle.log')) as idle:
         code, seconds = idle.interrupt()
         measured('SIGINT while idle: exit code, seconds', (code, round(seconds, 3)))
@@ -439,7 +439,7 @@ def test_sigint_exits_with_code_zero(ros_install, tmp_path):  # noqa: F811 (fixt
                 time.sleep(0.1)
 
 
-def test_main_job_requests_the_default_transfer_and_prints_the_summary(ros_install):  # noqa: F811,E501
+def test_main_job_requests_the_default_transfer_and_prints_the_summary(ros_install):  # noqa: E501
     with domain_coordinator.domain_id() as domain_id:
         env = dict(ros_install.env, ROS_DOMAIN_ID=str(domain_id))
         main_job = os.path.join(os.path.dirname(ros_install.resolve()[0]), 'main_job')
