@@ -29,6 +29,6 @@ def forward_integrator():
 
 @pytest.fixture(scope='session')
 def ros_install(tmp_path_factory):
-    """The colcon workspace of the ROS tests, built once per session (ros_fixtures)."""
+    """Build the colcon workspace of the ROS tests, once per session (ros_fixtures)."""
     import ros_fixtures  # Imports rclpy: only for the tests that use it.
     return ros_fixtures.build_install(tmp_path_factory)

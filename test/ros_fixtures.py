@@ -1,10 +1,10 @@
 """
 Fixtures of the ROS 2 integration tests: a colcon-built workspace, nodes, clients.
 
-- `ros_install` (session, conftest.py): builds both packages (lowthrust_interfaces, lowthrust_ros) with
-  colcon into a temporary workspace once (scripts/build.sh, as `make run` does), gives the
-  environment that sourcing its `install/setup.bash` gives, and makes the generated
-  interfaces importable in the test process (`RosInstall.import_interfaces`).
+- `ros_install` (session, conftest.py): builds both packages (lowthrust_interfaces,
+  lowthrust_ros) with colcon into a temporary workspace once (scripts/build.sh, as `make
+  run` does), gives the environment that sourcing its `install/setup.bash` gives, and makes
+  the generated interfaces importable in the test process (`RosInstall.import_interfaces`).
 - `OptimiserProcess`: the `optimiser` executable resolved through the ament index exactly
   as `ros2 run lowthrust_ros optimiser` does, started as a subprocess with the installed
   params file, in a domain id of its own (ros-domain-coordinator), with localhost
