@@ -25,8 +25,6 @@ from dataclasses import dataclass
 import math
 
 import numpy as np
-from scipy.integrate import solve_ivp
-from scipy.interpolate import make_interp_spline
 
 from . import elements, forces
 
@@ -183,6 +181,7 @@ def _thrust_rhs(gravity, spline, has_mass, exhaust_velocity):
 
 def _segments(control, units, perturbations):
     """Yield (t0, t1, rhs) in TU: the thrust arcs and the coasts around them."""
+    from scipy.interpolate import make_interp_spline  # scipy: imported by certificates only
     gravity = _gravity_rhs(perturbations)
     time_unit = units.time_s
     scale = units.force_n if control.has_mass else units.acceleration_m_s2
@@ -210,6 +209,7 @@ def propagate_cartesian(control, units, r0, v0, rtol=RTOL, atol=ATOL, perturbati
 
     :return: (state, evaluations): state = (r [DU], v [DU/TU]) or (r, v, m [m0]) at the end.
     """
+    from scipy.integrate import solve_ivp  # scipy: imported by certificates only
     state = np.concatenate([r0, v0, [1.0] if control.has_mass else []])
     evaluations = 0
     for t0, t1, rhs in _segments(control, units, perturbations):

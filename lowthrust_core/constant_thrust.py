@@ -30,7 +30,6 @@ import math
 import time
 
 import numpy as np
-from scipy.optimize import brentq
 
 from . import certificate, continuation, contract, end_conditions, integrators
 from .integrators import reset
@@ -360,6 +359,7 @@ class ConstantThrustTrajectory(contract.Extremal):
         g = self.geometry
         if not self.regularised:
             return [(g.k0, g.kf)]
+        from scipy.optimize import brentq  # 0.3-1 s to import: only here, not at start-up
         dense, _ = self._propagate()
         grid, _ = self._step_grid()
         on = self._switching(dense(grid)) > 0.0

@@ -218,13 +218,14 @@ def test_help_imports_no_numerical_or_file_format_library():
 
 
 @pytest.mark.slow  # a solve in a new process
-def test_a_solve_without_save_imports_neither_ccsds_nor_matplotlib():
+def test_a_power_limited_solve_without_save_imports_no_ccsds_matplotlib_or_scipy():
     code = ('import io\nfrom lowthrust_core import cli\n'
             f'assert cli.main(["solve", {SEED_20!r}, "--set", "revolutions=3", "--json"], '
             'stdout=io.StringIO(), stderr=io.StringIO()) == 0')
     loaded = imported_after(code)
     assert 'heyoka' in loaded and 'numpy' in loaded  # the probe sees what a solve needs
     assert 'ccsds_ndm' not in loaded and 'matplotlib' not in loaded, loaded
+    assert 'scipy' not in loaded, loaded  # only switching times and certificates need it
 
 
 def test_the_certificate_verdict_is_against_the_stated_threshold():
