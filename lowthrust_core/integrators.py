@@ -3,7 +3,8 @@ Compiled heyoka integrators of the extremal systems, built once per process and 
 
 Compiling an integrator costs about a second (docs/method.md#compilation-is-expensive), so each
 system is compiled once per (system, tolerance, perturbations) and every request changes only the
-initial state, the initial longitude and the runtime parameters (`hy.par`). Perturbations
+initial state, the initial longitude and the runtime parameters (`hy.par`); `compile_cache`
+keeps the compiled code on disk for the next process. Perturbations
 (`forces`) enter by name: their coefficients are runtime parameters, so a new J2 value does not
 recompile, and without perturbations the Keplerian equations are compiled unchanged.
 
@@ -19,10 +20,11 @@ import time
 import heyoka as hy
 import numpy as np
 
-from . import dynamics, forces
+from . import compile_cache, dynamics, forces
 
 COMPILE_SECONDS = {}
-"""Wall time [s] spent compiling each cached integrator, keyed like the cache."""
+"""Wall time [s] spent compiling each cached integrator (or loading it from the disk,
+`compile_cache`), keyed like the cache."""
 
 COSTATES = dynamics.COSTATE_NAMES
 STATES = dynamics.STATE_NAMES
@@ -160,9 +162,9 @@ def power_limited_variational(tolerance, perturbations=(), timed=False):
             states = states + ('t',)
         variational = hy.var_ode_sys(system, arguments, order=1)
         layout = Layout(states, parameters, COSTATES + ((TIME_COSTATE,) if timed else ()))
-        integrator = hy.taylor_adaptive(variational, [1.0] + [0.0] * (len(states) - 1),
-                                        tol=tolerance, compact_mode=True,
-                                        pars=[1.0] * len(parameters))
+        integrator = compile_cache.taylor_adaptive(
+            variational, [1.0] + [0.0] * (len(states) - 1), tol=tolerance, compact_mode=True,
+            pars=[1.0] * len(parameters))
         return Compiled(integrator, layout, {})
     return _timed(('power_limited_variational', tolerance, perturbations, timed), build)
 
@@ -183,9 +185,10 @@ def power_limited_extremal(tolerance, perturbations=(), timed=False):
         system = system + [(t, dt_dk),
                            (cost, 0.5 * sum(a ** 2 for a in accel) * dt_dk)]
         layout = Layout(STATES + COSTATES + ('t', 'J1'), parameters)
-        integrator = hy.taylor_adaptive(system, [1.0] + [0.0] * 13, tol=tolerance,
-                                        compact_mode=True, pars=[1.0] * len(parameters))
-        control = hy.cfunc(list(accel), vars=list(x) + list(lam))
+        integrator = compile_cache.taylor_adaptive(
+            system, [1.0] + [0.0] * 13, tol=tolerance, compact_mode=True,
+            pars=[1.0] * len(parameters))
+        control = compile_cache.cfunc(list(accel), vars=list(x) + list(lam))
         return Compiled(integrator, layout, {'control': control})
     return _timed(('power_limited_extremal', tolerance, perturbations, timed), build)
 
@@ -195,7 +198,7 @@ def _end_function(hamiltonian, variables, K):
     x = variables[:6]
     outputs = ([hamiltonian] + [hy.diff(hamiltonian, v) for v in variables]
                + [hy.diff(hamiltonian, K), dynamics.time_rate(x, K)])
-    return hy.cfunc(outputs, vars=list(variables) + [K])
+    return compile_cache.cfunc(outputs, vars=list(variables) + [K])
 
 
 @functools.lru_cache(maxsize=None)
@@ -386,10 +389,10 @@ def constant_thrust_variational(tolerance, throttle_form, regularised, homotopy=
         arguments = [variables[layout.index(name)] if name in layout.states
                      else layout.par(name) for name in layout.arguments]
         variational = hy.var_ode_sys(system, arguments, order=1)
-        integrator = hy.taylor_adaptive(variational, [1.0] + [0.0] * (len(system) - 1),
-                                        tol=tolerance, compact_mode=True,
-                                        t_events=_events(regularised, K))
-        rhs = hy.cfunc([r for _, r in system], vars=variables)
+        integrator = compile_cache.taylor_adaptive(
+            variational, [1.0] + [0.0] * (len(system) - 1), tol=tolerance, compact_mode=True,
+            t_events=_events(regularised, K))
+        rhs = compile_cache.cfunc([r for _, r in system], vars=variables)
         return Compiled(integrator, layout, {'rhs': rhs})
     return _timed(('constant_thrust_variational', tolerance, throttle_form, regularised,
                    homotopy, perturbations, timed), build)
@@ -411,10 +414,10 @@ def constant_thrust_extremal(tolerance, throttle_form, regularised, homotopy='ha
             throttle_form, regularised, homotopy, perturbations, timed)
         variables = [v for v, _ in system]
         t = hy.make_vars('t')
-        integrator = hy.taylor_adaptive(system + [(t, dt)], [1.0] + [0.0] * len(system),
-                                        tol=tolerance, compact_mode=True,
-                                        t_events=_events(regularised, K))
-        outputs = hy.cfunc([switching, throttle, *direction], vars=variables)
+        integrator = compile_cache.taylor_adaptive(
+            system + [(t, dt)], [1.0] + [0.0] * len(system), tol=tolerance, compact_mode=True,
+            t_events=_events(regularised, K))
+        outputs = compile_cache.cfunc([switching, throttle, *direction], vars=variables)
         return Compiled(integrator, layout, {'outputs': outputs})
     return _timed(('constant_thrust_extremal', tolerance, throttle_form, regularised,
                    homotopy, perturbations, timed), build)
