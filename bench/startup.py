@@ -9,13 +9,22 @@ Run from the repository root:
 Both sides run as the installed command does (scripts/lowthrust: `python -P -c 'from
 lowthrust_core.cli import main ...'` with the side's tree first on PYTHONPATH), each run a
 fresh process, interleaved base, head, base, head ... so that a change of the machine's load
-hits both alike (checkouts as in bench/compare.py: `git worktree add --detach` under /tmp).
+hits both alike (checkouts as in bench/compare.py: `git worktree add --detach` under /tmp),
+with PYTHONDONTWRITEBYTECODE taken out of their environment, as a user's Python runs: the
+first solve of each side writes the bytecode of its modules (__pycache__, git-ignored),
+the timed runs read it (compiling lowthrust_core's 27 modules from source costs about
+0.05 s a process).
 Measured per run, as wall time of the whole process:
 
 - `python -c pass`: the interpreter's own start (site and .pth files), the floor;
 - `lowthrust --help`;
 - `lowthrust solve config/transfers/seed_om_20rev.yaml --json` minus the summary's
-  `wall_time_s` (the solve itself): import, summary, printing and exit around the solve.
+  `wall_time_s` (the solve itself): import, summary, printing and exit around the solve;
+  the whole process, and the summary's `wall_time_s` and `compile_time_s`;
+- each of these twice: with the on-disk cache of compiled integrators off
+  (`LOWTHRUST_CACHE_DIR=`, a new user's first solve or a side without the cache) and warm
+  (a folder of the run's own, filled by one solve of each side before the timed runs; a
+  side without `compile_cache` ignores it).
 
 Printed: the median and the smallest of each over `--repeats` runs per side, the ratio
 head/base of the medians, and the load average.
@@ -28,6 +37,7 @@ import pathlib
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 
 import compare
@@ -50,9 +60,14 @@ class Side:
         self.commit = None
 
 
-def timed(command, tree):
+CACHE_VARIABLE = 'LOWTHRUST_CACHE_DIR'
+"""Environment variable of lowthrust_core.compile_cache's folder (empty: off)."""
+
+
+def timed(command, tree, cache=''):
     """Run a command with `tree` first on PYTHONPATH; return (wall time [s], stdout)."""
-    env = {**os.environ, 'PYTHONPATH': str(tree)}
+    env = {**os.environ, 'PYTHONPATH': str(tree), CACHE_VARIABLE: str(cache)}
+    env.pop('PYTHONDONTWRITEBYTECODE', None)  # as a user's Python: bytecode kept and reused
     started = time.perf_counter()
     done = subprocess.run(command, cwd=tree, env=env, capture_output=True, text=True,
                           timeout=600)
@@ -63,15 +78,24 @@ def timed(command, tree):
     return wall, done.stdout
 
 
-def measure(side):
+def solve(side, cache):
+    """Solve CASE on a side with the cache folder `cache` ('' off); return (wall, summary)."""
+    wall, out = timed([PYTHON, '-P', '-c', ENTRY, 'solve', CASE, '--json'], side.tree, cache)
+    return wall, json.loads(out)
+
+
+def measure(side, cache):
     """Return one run of each measurement on a side: {name: seconds}."""
     interpreter, _ = timed([PYTHON, '-c', 'pass'], side.tree)
     help_s, _ = timed([PYTHON, '-P', '-c', ENTRY, '--help'], side.tree)
-    solve_s, out = timed([PYTHON, '-P', '-c', ENTRY, 'solve', CASE, '--json'], side.tree)
-    summary = json.loads(out)
-    return {'python -c pass': interpreter, 'lowthrust --help': help_s,
-            'solve minus wall_time_s': solve_s - summary['wall_time_s'],
-            'solve (whole process)': solve_s}
+    values = {'python -c pass': interpreter, 'lowthrust --help': help_s}
+    for label, folder in (('cache off', ''), ('warm cache', cache)):
+        wall, summary = solve(side, folder)
+        values.update({f'solve minus wall_time_s, {label}': wall - summary['wall_time_s'],
+                       f'solve whole process, {label}': wall,
+                       f'solve wall_time_s, {label}': summary['wall_time_s'],
+                       f'solve compile_time_s, {label}': summary['compile_time_s']})
+    return values
 
 
 def main(argv=None):
@@ -85,21 +109,23 @@ def main(argv=None):
     sides = [Side('base', args.base), Side('head', args.head)]
     runs = {side.label: [] for side in sides}
     loads = []
-    with compare.checkouts(sides):
+    with (compare.checkouts(sides),
+          tempfile.TemporaryDirectory(prefix='lowthrust-cache-') as cache):
         for side in sides:
             print(f'{side.label}: {side.revision} ({side.commit})')
+            solve(side, cache)  # fills the warm cache (the head's; the base may ignore it)
         for _ in range(args.repeats):
             for side in sides:
                 loads.append(os.getloadavg()[0])
-                runs[side.label].append(measure(side))
+                runs[side.label].append(measure(side, cache))
     print(f'\n{args.repeats} runs per side, interleaved; load average '
           f'{min(loads):.1f} to {max(loads):.1f}; {os.cpu_count()} cores')
-    print(f'{"measurement":<26} {"base median":>11} {"base min":>9} {"head median":>11} '
+    print(f'{"measurement":<40} {"base median":>11} {"base min":>9} {"head median":>11} '
           f'{"head min":>9} {"head/base":>9}')
     for name in runs['base'][0]:
         base = [run[name] for run in runs['base']]
         head = [run[name] for run in runs['head']]
-        print(f'{name:<26} {statistics.median(base):>10.3f}s {min(base):>8.3f}s '
+        print(f'{name:<40} {statistics.median(base):>10.3f}s {min(base):>8.3f}s '
               f'{statistics.median(head):>10.3f}s {min(head):>8.3f}s '
               f'{statistics.median(head) / statistics.median(base):>9.2f}')
     return 0

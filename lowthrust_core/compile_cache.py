@@ -34,7 +34,6 @@ import hashlib
 import os
 import pathlib
 import pickle
-import platform
 import sys
 import zlib
 
@@ -67,20 +66,22 @@ def folder():
 
 
 def _cpu():
+    machine = os.uname().machine
     try:
         with open('/proc/cpuinfo', encoding='utf-8', errors='replace') as stream:
             first = stream.read().split('\n\n')[0]
     except OSError:
-        return (platform.machine(), platform.processor())
+        import platform  # 6 ms to import: only where /proc/cpuinfo is missing
+        return (machine, platform.processor())
     fields = dict(line.split(':', 1) for line in first.splitlines() if ':' in line)
     fields = {name.strip(): value.strip() for name, value in fields.items()}
-    return (platform.machine(),) + tuple(fields.get(name, '') for name in CPU_FIELDS)
+    return (machine,) + tuple(fields.get(name, '') for name in CPU_FIELDS)
 
 
 @functools.lru_cache(maxsize=None)
 def machine():
     """Describe what compiled code depends on besides its system: heyoka, Python, the CPU."""
-    core = hy._core.__file__
+    core = os.path.realpath(hy._core.__file__)
     status = os.stat(core)
     return (hy.__version__, core, status.st_size, status.st_mtime_ns,
             sys.version_info[:3], _cpu())
