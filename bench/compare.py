@@ -109,6 +109,9 @@ def worker(case, overrides, patch):
     _timed_propagations(timings)
     name, case_overrides = CASES[case]
     spec = lc.load(ROOT / 'config' / 'transfers' / name, case_overrides + overrides)
+    from lowthrust_core import solver
+    if hasattr(solver, 'import_libraries'):  # imports are start-up (bench/startup.py)
+        solver.import_libraries(spec)
     started = time.perf_counter()
     solution = lc.solve(spec)
     wall = time.perf_counter() - started

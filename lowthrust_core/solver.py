@@ -313,6 +313,21 @@ def _wrap_progress(progress):
                     '[, detail]]])')
 
 
+def import_libraries(spec):
+    """
+    Import the libraries that the solve of `spec` loads on first use, before its clock starts.
+
+    The constant-thrust problems (those with a thruster) find their switching times with
+    scipy's brentq and certify with its solve_ivp: 0.3 to 1 s of import, which a
+    power-limited solve does without (docs/benchmarks.md, start-up). Imported here, it stays
+    out of `wall_time_s`, as when every module was imported with the solver.
+    """
+    if problems.get(spec.problem).requires_thruster:
+        import scipy.integrate  # noqa: F401
+        import scipy.interpolate  # noqa: F401
+        import scipy.optimize  # noqa: F401
+
+
 def solve(spec, progress=None, cancel=None, initial_costates=None, certify=True):
     """
     Solve the transfer `spec` with the problem `problems.REGISTRY[spec.problem]`.
@@ -335,6 +350,7 @@ def solve(spec, progress=None, cancel=None, initial_costates=None, certify=True)
         (`certificate.certify_solution`, in `Solution.certificate`); False skips it.
     :return: A Solution; check `converged`, `status` and `message`.
     """
+    import_libraries(spec)
     run = Run(spec, progress, cancel, certify)
     if initial_costates is None and revolution_search.picks_start(spec):
         run.start_at(revolution_search.start_revolutions(run))
