@@ -4,8 +4,9 @@ On-disk cache of compiled heyoka integrators and functions, shared by a user's p
 Each process compiles the extremal systems it needs (`integrators`): 0.1 to 1 s a system
 (tens of seconds with the whole sky), paid again by every `lowthrust solve`, sweep worker
 and node. heyoka pickles an integrator with its compiled object code; loading it skips the
-decomposition, code generation and optimisation, and costs a third to two thirds of the
-compile (docs/benchmarks.md, start-up). `taylor_adaptive` and `cfunc` are heyoka's
+decomposition, code generation and optimisation, and costs 0.4 (a constant-thrust
+variational system) to 0.7 (the smaller power-limited ones) of the compile
+(docs/benchmarks.md, start-up). `taylor_adaptive` and `cfunc` are heyoka's
 constructors with this cache in front:
 
 - Key: the SHA-256 of everything the compiled code depends on: the equations (or the
@@ -15,7 +16,7 @@ constructors with this cache in front:
   version; the CPU (`/proc/cpuinfo`: model and flags, or the platform's processor name).
 - Folder (`folder`): `$LOWTHRUST_CACHE_DIR`, else `$XDG_CACHE_HOME/lowthrust`, else
   `~/.cache/lowthrust`; an empty `LOWTHRUST_CACHE_DIR` turns the cache off. One file per
-  key, `KEY.heyoka` (the zlib-compressed pickle of the key and the object, 0.2 to 1 MB a
+  key, `KEY.heyoka` (the zlib-compressed pickle of the key and the object, 0.03 to 1.1 MB a
   system); any of them may be deleted at any time. Loading a pickle runs the code it names:
   the folder must be the user's own, as ~/.cache is.
 - Safety: a file is written under a temporary name in the folder and renamed over its key
