@@ -21,6 +21,8 @@ Measured per run, as wall time of the whole process:
 - `lowthrust solve config/transfers/seed_om_20rev.yaml --json` minus the summary's
   `wall_time_s` (the solve itself): import, summary, printing and exit around the solve;
   the whole process, and the summary's `wall_time_s` and `compile_time_s`;
+- the compile of the 7 systems of a solve of case C (fuel-optimal, 20 revolutions) in a
+  new process;
 - each of these twice: with the on-disk cache of compiled integrators off
   (`LOWTHRUST_CACHE_DIR=`, a new user's first solve or a side without the cache) and warm
   (a folder of the run's own, filled by one solve of each side before the timed runs; a
@@ -48,6 +50,16 @@ CASE = 'config/transfers/seed_om_20rev.yaml'
 """The small solve whose start-up and exit are measured (case A, 20 revolutions)."""
 ENTRY = 'import sys; from lowthrust_core.cli import main; sys.exit(main(prog="lowthrust"))'
 """What scripts/lowthrust runs."""
+COMPILE_C = ('import time\nfrom lowthrust_core import integrators as i\n'
+             'started = time.perf_counter()\n'
+             'i.power_limited_variational(1e-10)\n'
+             'for tolerance in (1e-10, 1e-14):\n'
+             '    i.power_limited_extremal(tolerance)\n'
+             '    i.constant_thrust_variational(tolerance, "atan", True)\n'
+             '    i.constant_thrust_extremal(tolerance, "atan", True)\n'
+             'print(time.perf_counter() - started)\n')
+"""Build the 7 systems that a solve of case C (seed_ot_20rev.yaml, fuel-optimal) compiles;
+print the seconds."""
 
 
 class Side:
@@ -95,6 +107,9 @@ def measure(side, cache):
                        f'solve whole process, {label}': wall,
                        f'solve wall_time_s, {label}': summary['wall_time_s'],
                        f'solve compile_time_s, {label}': summary['compile_time_s']})
+    for label, folder in (('cache off', ''), ('warm cache', cache)):
+        _, out = timed([PYTHON, '-P', '-c', COMPILE_C], side.tree, folder)
+        values[f'compile case C, {label}'] = float(out)
     return values
 
 
@@ -114,6 +129,7 @@ def main(argv=None):
         for side in sides:
             print(f'{side.label}: {side.revision} ({side.commit})')
             solve(side, cache)  # fills the warm cache (the head's; the base may ignore it)
+            timed([PYTHON, '-P', '-c', COMPILE_C], side.tree, cache)
         for _ in range(args.repeats):
             for side in sides:
                 loads.append(os.getloadavg()[0])
