@@ -10,8 +10,9 @@ variational system) to 0.7 (the smaller power-limited ones) of the compile
 constructors with this cache in front:
 
 - Key: the SHA-256 of everything the compiled code depends on: the equations (or the
-  outputs and variables) as heyoka prints them, every number to 17 significant digits; the
-  events; every option (tolerance, compact mode ...) and the number of runtime parameters;
+  outputs and variables), pickled by heyoka node for node and bit for bit (a variational
+  system: its original equations, arguments and order); the events; every option
+  (tolerance, compact mode ...) and the number of runtime parameters;
   heyoka's version and build (the path, size and time of its compiled module); Python's
   version; the CPU (`/proc/cpuinfo`: model and flags, or the platform's processor name).
 - Folder (`folder`): `$LOWTHRUST_CACHE_DIR`, else `$XDG_CACHE_HOME/lowthrust`, else
@@ -46,6 +47,8 @@ ENVIRONMENT = 'LOWTHRUST_CACHE_DIR'
 """Environment variable naming the cache folder (empty: no cache)."""
 FORMAT = 1
 """Version of the file layout and of the key's description; a change starts a new cache."""
+PICKLE_PROTOCOL = 4
+"""Pickle protocol of the keys and files (fixed, so that a key does not change with it)."""
 SUFFIX = '.heyoka'
 """Ending of the cache files' names."""
 COMPRESSION_LEVEL = 1
@@ -90,8 +93,8 @@ def machine():
 
 def key(kind, description):
     """Return the hex SHA-256 key of a compiled object of `kind` built from `description`."""
-    text = repr((FORMAT, kind, description, machine()))
-    return hashlib.sha256(text.encode('utf-8')).hexdigest()
+    exact = pickle.dumps((FORMAT, kind, description, machine()), protocol=PICKLE_PROTOCOL)
+    return hashlib.sha256(exact).hexdigest()
 
 
 def _load(path, expected):
@@ -108,12 +111,13 @@ def _load(path, expected):
 
 def _store(path, name, value):
     try:
-        data = zlib.compress(pickle.dumps((name, value), protocol=pickle.HIGHEST_PROTOCOL),
+        data = zlib.compress(pickle.dumps((name, value), protocol=PICKLE_PROTOCOL),
                              COMPRESSION_LEVEL)
         path.parent.mkdir(parents=True, exist_ok=True)
         with atomic.open_atomic(path, 'wb') as stream:
             stream.write(data)
-    except (OSError, pickle.PicklingError, TypeError):  # the cache is only an optimisation
+    except (OSError, pickle.PicklingError, TypeError, ValueError, RuntimeError):
+        # The cache is only an optimisation: what it cannot store is built again next time.
         pass
 
 
@@ -136,27 +140,32 @@ def cached(kind, description, build):
 
 
 class Unkeyable(TypeError):
-    """An argument the key cannot render (a callback, a type not known here): not cached."""
+    """An argument the key cannot hold exactly (a callback, a type not known here)."""
 
 
-def _text(value):
-    """Render an argument of a heyoka constructor exactly (expressions to 17 digits)."""
+def _exact(value):
+    """
+    Return an argument of a heyoka constructor in a form whose pickle is exact.
+
+    Expressions stay heyoka's objects, whose pickle holds every node and number bit for bit
+    (their printed form is cut after about 1000 characters, and prints the time and a
+    variable named t alike). A variational system is its original equations, its
+    arguments and its order, from which heyoka derives the rest.
+    """
     if isinstance(value, hy.var_ode_sys):
-        return ('var_ode_sys', _text(value.sys), _text(value.vargs), value.order,
-                value.n_orig_sv)
+        return ('var_ode_sys', _exact(value.sys[:value.n_orig_sv]), _exact(value.vargs),
+                value.order)
     if isinstance(value, hy.t_event_dbl) and value.callback is None:
-        return ('t_event', str(value.expression), str(value.direction), value.cooldown)
+        return ('t_event', value.expression, str(value.direction), value.cooldown)
     if isinstance(value, (list, tuple)):
-        return [_text(item) for item in value]
-    if isinstance(value, hy.expression):
-        return str(value)
-    if isinstance(value, (bool, int, float, str)) or value is None:
-        return repr(value)
+        return [_exact(item) for item in value]
+    if isinstance(value, (hy.expression, bool, int, float, str)) or value is None:
+        return value
     raise Unkeyable(f'compile_cache cannot key a {type(value).__name__}')
 
 
-def _options_text(options):
-    return sorted((name, len(value) if name == 'pars' else _text(value))
+def _options(options):
+    return sorted((name, len(value) if name == 'pars' else _exact(value))
                   for name, value in options.items())
 
 
@@ -172,7 +181,7 @@ def taylor_adaptive(system, state, **options):
     def build():
         return hy.taylor_adaptive(system, state, **options)
     try:
-        description = (_text(system), _options_text(options))
+        description = (_exact(system), _options(options))
     except Unkeyable:
         return build()
     integrator = cached('taylor_adaptive', description, build)
@@ -188,7 +197,7 @@ def cfunc(outputs, **options):
     def build():
         return hy.cfunc(outputs, **options)
     try:
-        description = (_text(list(outputs)), _options_text(options))
+        description = (_exact(list(outputs)), _options(options))
     except Unkeyable:
         return build()
     return cached('cfunc', description, build)

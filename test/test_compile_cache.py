@@ -173,6 +173,20 @@ def test_an_integrator_with_callbacks_is_built_and_not_cached(cache):
     assert files(cache) == []
 
 
+def test_systems_that_print_alike_have_different_keys(cache):
+    """Keys tell apart what heyoka prints alike: time and t, par[0] and p0, long sums."""
+    x, t, p0 = hy.make_vars('x', 't', 'p0')
+    long_sum = sum(hy.sin((i + 1.0) * x) for i in range(200))
+    systems = [[(x, hy.time), (t, x)], [(x, t), (t, x)],  # the time, the variable t
+               [(x, hy.par[0]), (p0, x)], [(x, p0), (p0, x)],  # p0: the parameter, a state
+               [(x, long_sum * hy.cos(x)), (t, x)], [(x, long_sum * hy.sin(x)), (t, x)]]
+    assert str(systems[0][0][1]) == str(systems[1][0][1])
+    assert str(systems[4][0][1]) == str(systems[5][0][1])  # cut before the last term
+    for count, system in enumerate(systems, start=1):
+        compile_cache.taylor_adaptive(system, [0.5, 0.0], tol=1e-6, compact_mode=True)
+        assert len(files(cache)) == count
+
+
 def test_the_folder_follows_the_environment(tmp_path, monkeypatch):
     monkeypatch.delenv(compile_cache.ENVIRONMENT, raising=False)
     monkeypatch.setenv('XDG_CACHE_HOME', str(tmp_path / 'xdg'))
