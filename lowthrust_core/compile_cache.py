@@ -4,10 +4,10 @@ On-disk cache of compiled heyoka integrators and functions, shared by a user's p
 Each process compiles the extremal systems it needs (`integrators`): 0.1 to 1 s a system
 (tens of seconds with the whole sky), paid again by every `lowthrust solve`, sweep worker
 and node. heyoka pickles an integrator with its compiled object code; loading it skips the
-decomposition, code generation and optimisation, and costs 0.4 (a constant-thrust
-variational system) to 0.7 (the smaller power-limited ones) of the compile
-(docs/benchmarks.md, start-up). `taylor_adaptive` and `cfunc` are heyoka's
-constructors with this cache in front:
+decomposition, code generation and optimisation, but deserialises the equations and
+their decomposition: it costs 0.5 (the J2 constant-thrust variational system) to 0.8 (the
+Keplerian seed cases' systems) of the compile (docs/benchmarks.md, start-up).
+`taylor_adaptive` and `cfunc` are heyoka's constructors with this cache in front:
 
 - Key: the SHA-256 of everything the compiled code depends on: the equations (or the
   outputs and variables), pickled by heyoka node for node and bit for bit (a variational
