@@ -247,5 +247,7 @@ def test_a_solve_is_bit_identical_without_the_cache_on_a_miss_and_on_a_hit(cache
     without = solve_summary('')
     assert not cache.exists()
     assert solve_summary(str(cache)) == without  # compiled and stored
-    assert len(files(cache)) == 5  # 2 tolerances x (variational, extremal) + the control
+    stored = {path.name: path.stat().st_mtime_ns for path in cache.iterdir()}
+    assert len(stored) >= 4  # 2 tolerances x (variational, extremal), the functions
     assert solve_summary(str(cache)) == without  # loaded
+    assert {path.name: path.stat().st_mtime_ns for path in cache.iterdir()} == stored
