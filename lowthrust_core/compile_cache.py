@@ -54,6 +54,8 @@ SUFFIX = '.heyoka'
 COMPRESSION_LEVEL = 1
 """zlib level of the files: 1 shrinks a pickle about 5 times (object code, IR) in 0.06 s
 a 4.6 MB system, decompressed in 0.02 s; higher levels gain 20 % for twice the time."""
+UNPICKLABLE = (pickle.PicklingError, AttributeError, TypeError, ValueError, RuntimeError)
+"""What pickling an object that cannot be pickled raises (heyoka's C++ errors included)."""
 CPU_FIELDS = ('vendor_id', 'cpu family', 'model', 'model name', 'stepping', 'flags')
 """Fields of /proc/cpuinfo (of its first processor) in the key: what LLVM targets."""
 
@@ -116,7 +118,7 @@ def _store(path, name, value):
         path.parent.mkdir(parents=True, exist_ok=True)
         with atomic.open_atomic(path, 'wb') as stream:
             stream.write(data)
-    except (OSError, pickle.PicklingError, TypeError, ValueError, RuntimeError):
+    except (OSError, *UNPICKLABLE):
         # The cache is only an optimisation: what it cannot store is built again next time.
         pass
 
@@ -130,7 +132,10 @@ def cached(kind, description, build):
     where = folder()
     if where is None:
         return build()
-    name = key(kind, description)
+    try:
+        name = key(kind, description)
+    except UNPICKLABLE:  # an expression heyoka cannot pickle: compiled, not cached
+        return build()
     path = where / (name + SUFFIX)
     value = _load(path, name)
     if value is None:

@@ -187,6 +187,11 @@ def test_systems_that_print_alike_have_different_keys(cache):
         assert len(files(cache)) == count
 
 
+def test_what_cannot_be_pickled_is_built_and_not_cached(cache):
+    built = compile_cache.cached('test', (lambda: None,), lambda: 'built')  # no pickle
+    assert built == 'built' and files(cache) == []
+
+
 def test_the_folder_follows_the_environment(tmp_path, monkeypatch):
     monkeypatch.delenv(compile_cache.ENVIRONMENT, raising=False)
     monkeypatch.setenv('XDG_CACHE_HOME', str(tmp_path / 'xdg'))
