@@ -1,11 +1,19 @@
 """Shared pytest configuration and fixtures of the lowthrust tests."""
 
+import os
+import shutil
+import tempfile
+
 import heyoka as hy
-from lowthrust_core import dynamics
+from lowthrust_core import compile_cache, dynamics
 import pytest
 
 
 def pytest_configure(config):
+    # The session's compiled systems go to a folder of its own (the processes it starts
+    # inherit it), not to the user's cache; removed at the end of the session.
+    config.lowthrust_cache = tempfile.mkdtemp(prefix='lowthrust-test-cache-')
+    os.environ[compile_cache.ENVIRONMENT] = config.lowthrust_cache
     # ament_flake8 and ament_pep257 register their own markers; `linter` comes from
     # ament_lint, which the pip-installed wheels do not bring.
     config.addinivalue_line('markers', 'linter: a code style check (ament_lint)')
@@ -13,6 +21,10 @@ def pytest_configure(config):
                             'benchmark (left out by make test-fast)')
     config.addinivalue_line('markers', 'ros: integration test over DDS with a colcon-built '
                             'workspace (deselect with -m "not ros")')
+
+
+def pytest_unconfigure(config):
+    shutil.rmtree(config.lowthrust_cache, ignore_errors=True)
 
 
 @pytest.fixture(scope='session')
