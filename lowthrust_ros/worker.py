@@ -163,26 +163,15 @@ def solve_request(request_id, transfer, sample_step_deg, send, cancelled):
 
     try:
         solution = lc.solve(lc.parse(transfer), progress=progress, cancel=cancelled)
-        if solution.status == 'cancelled':
-            # Not Solution.summary(): sampling the trajectory of a long transfer takes about
-            # a second (400 rev), and a cancel is answered within one.
-            return ('done', request_id, 'cancelled', solution.message,
-                    cancelled_summary(transfer, solution), None)
+        # A cancelled or failed solve's summary samples nothing (Solution.failed_summary):
+        # a cancel is answered within a second even on a long transfer.
         summary = solution.summary()
         if solution.converged:
             return ('done', request_id, 'succeeded', solution.message, summary,
                     solution.profile(sample_step_deg))
-        return ('done', request_id, 'failed', solution.message, summary, None)
+        outcome = 'cancelled' if solution.status == 'cancelled' else 'failed'
+        return ('done', request_id, outcome, solution.message, summary, None)
     except Exception as error:  # noqa: B902 (any failure is reported, the worker lives on)
         message = f'{type(error).__name__}: {error}'
         return ('done', request_id, 'failed', message,
                 {'error': message, 'traceback': traceback.format_exc(limit=8)}, None)
-
-
-def cancelled_summary(transfer, solution):
-    """Summarise a cancelled solve without sampling its trajectory (keys of the summary)."""
-    return {'name': transfer['name'], 'problem': transfer['problem'], 'converged': False,
-            'status': solution.status, 'message': solution.message,
-            'max_residual': float(solution.max_residual), 'tau': float(solution.tau),
-            'revolutions': float(transfer['revolutions']),
-            **{key: solution.stats[key] for key in sorted(solution.stats)}}

@@ -226,6 +226,12 @@ def test_worker_request_cancelled_and_failed_are_results():
     assert cancelled[2] == 'cancelled' and cancelled[5] is None
     assert cancelled[4]['status'] == 'cancelled' and cancelled[4]['converged'] is False
     assert cancelled[4]['revolutions'] == 3.0 and cancelled[4]['propagations'] == 0
+    free = dict(short_transfer(), problem='min_time', angular_range='free',
+                final_longitude='free')
+    del free['revolutions']  # The search picks its own start: no range was flown.
+    cancelled = solve_request('w-5', free, 10.0, lambda event: None, lambda: True)
+    assert cancelled[2] == 'cancelled', cancelled[3]
+    assert cancelled[4]['revolutions'] is None and cancelled[4]['final_mass_kg'] is None
     broken = dict(short_transfer(), revolutions=-1.0)
     failed = solve_request('w-3', broken, 10.0, lambda event: None, lambda: False)
     assert failed[2] == 'failed' and 'revolutions' in failed[3]
