@@ -12,9 +12,12 @@ Conventions, stated once:
 - Elements: modified equinoctial (p, ex, ey, ix, iy, L) of Walker, Ireland, Owens (1985),
   with the solver state (p, ex, ey, ix, iy, L_K), L_K = L - K, and the auxiliary longitude K
   as independent variable (K0 = L0, Kf = K0 + 2 pi revolutions; see `dynamics`).
-- Frames: inertial frame of the elements (equator and equinox for Earth orbits); thrust in
-  the radial / transverse / normal frame of the osculating orbit. Pitch is measured in the
-  orbit plane from the transverse direction toward the radial one, yaw out of the plane.
+- Frames: inertial frame of the elements, the mean equator and equinox of J2000 (EME2000)
+  for Earth orbits; thrust in the radial / transverse / normal frame of the osculating
+  orbit. Pitch is measured in the orbit plane from the transverse direction toward the
+  radial one, yaw out of the plane.
+- Time: the dynamics run in TDB, the time t [TU] since the departure epoch `epoch_utc` (ISO
+  8601, UTC), converted once (`spec.epoch_tdb_jd`); the CCSDS files are in TT.
 - Results are objects: `solver.solve` returns a `solution.Solution` with `converged`,
   `status`, `message` and the numbers; a failed solve is a result, not an exception.
   Invalid input raises `spec.SpecError`, whose `field` names the offending key.

@@ -11,8 +11,12 @@ interpolates it with a quintic spline per thrust arc, and integrates the two-bod
 
 in inertial Cartesian coordinates with scipy's DOP853, where R(r, v) is the RTN frame of the
 state being integrated (rows r/|r|, n x r/|r|, n = r x v / |r x v|) and g_p the perturbing
-accelerations of the spec (`forces`: J2), each from its own inertial formula, never from the
-RTN expressions the solver integrates. Between and around the
+accelerations of the spec (`forces`: J2, the Sun, the Moon), each from its own inertial
+formula, never from the RTN expressions the solver integrates (the Sun and the Moon from an
+ephemeris independent of the solver's, at the time t since the epoch). A thrust factor (the
+Earth's shadow) multiplies a thrust force (and the mass flow) by its hard, unsmoothed model
+nu(r, t) in [0, 1]; an acceleration history (power-limited) is flown as given, with the
+solver's smoothed shadow in it. Between and around the
 thrust arcs the motion is Keplerian; arcs are integrated one by one, so a bang-bang control
 keeps its discontinuities exact. The terminal state is converted to modified equinoctial
 elements and compared with the target.
@@ -156,7 +160,7 @@ def _rtn_to_inertial(r, v, a_rtn):
 
 
 def _gravity_rhs(perturbations):
-    """Coast right-hand side: two-body gravity plus the perturbations [(force, values)]."""
+    """Coast right-hand side: two-body gravity plus the accelerations [(force, values)]."""
     def rhs(t, y):
         r = y[:3]
         r_norm = math.sqrt(r @ r)
@@ -164,15 +168,35 @@ def _gravity_rhs(perturbations):
         rates[:3] = y[3:6]
         rates[3:6] = -r / r_norm ** 3
         for force, values in perturbations:
-            rates[3:6] += force.inertial(r, values)
+            if force.kind != 'acceleration':
+                continue
+            if force.time_dependent:
+                rates[3:6] += force.inertial(r, values, t)
+            else:
+                rates[3:6] += force.inertial(r, values)
         return rates
     return rhs
 
 
-def _thrust_rhs(gravity, spline, has_mass, exhaust_velocity):
+def thrust_factor(perturbations, r, t):
+    """Hard factor of the thrust at r [DU], t [TU]: the product of the thrust factors' nu."""
+    factor = 1.0
+    for force, values in perturbations:
+        if force.kind == 'thrust_factor':
+            factor *= force.hard(r, values, t)
+    return factor
+
+
+def _thrust_rhs(gravity, spline, has_mass, exhaust_velocity, perturbations):
+    # A thrust force is cut by the hard shadow; an acceleration history (power-limited) is
+    # flown as the solver gave it, its smoothed shadow included.
+    shadowed = has_mass and any(force.kind == 'thrust_factor' for force, _ in perturbations)
+
     def rhs(t, y):
         rates = gravity(t, y)
         vector = spline(t)
+        if shadowed:
+            vector = thrust_factor(perturbations, y[:3], t) * vector
         if has_mass:
             rates[6] = -math.sqrt(vector @ vector) / exhaust_velocity
             vector = vector / y[6]
@@ -196,7 +220,7 @@ def _segments(control, units, perturbations):
         spline = make_interp_spline(t, np.asarray(arc.rtn, dtype=float) / scale,
                                     k=SPLINE_DEGREE, axis=0)
         yield t[0], min(t[-1], end), _thrust_rhs(gravity, spline, control.has_mass,
-                                                 exhaust_velocity)
+                                                 exhaust_velocity, perturbations)
         now = t[-1]
     if end > now:
         yield now, end, gravity

@@ -56,11 +56,17 @@ class ConstantThrustProblem:
 
     :param throttle_form: 'full' (minimum time) or a smoothing of `dynamics.SWITCH_SMOOTHINGS`.
     :param regularised: integrate in s, dK/ds = sqrt(S^2 + eps_S), up to the event K = Kf.
+    :param sky: with the forces that depend on time (the end conditions' stage), else with
+        the steady ones only (the stages before it: docs/method.md#time-as-a-state).
     """
 
-    def __init__(self, spec, sigma, throttle_form, regularised, homotopy=None, timed=False):
+    def __init__(self, spec, sigma, throttle_form, regularised, homotopy=None, timed=False,
+                 sky=False):
         self.spec = spec
         self.geometry = Geometry(spec)
+        self.perturbations = self.geometry.perturbations if sky else self.geometry.steady
+        self.clocked = integrators.clocked(self.perturbations)
+        self.initial_time_costate = 0.0  # l_t(K0) of a clocked system
         self.form = throttle_form
         self.regularised = regularised
         self.homotopy = spec.solver['homotopy'] if homotopy is None else homotopy
@@ -69,7 +75,7 @@ class ConstantThrustProblem:
         self.free = self.geometry.free + [LM_INDEX]
         self.compiled = integrators.constant_thrust_variational(
             spec.solver['integrator_tolerance'], self.form, self.regularised, self.homotopy,
-            self.geometry.perturbations, timed)
+            self.perturbations, timed)
         layout = self.compiled.layout
         self.rows = layout.index([integrators.STATES[i] for i in self.geometry.free] + ['l_m'])
         self.pars = dict.fromkeys(layout.parameters, 0.0)
@@ -99,7 +105,7 @@ class ConstantThrustProblem:
         g = self.geometry
         values = dict(zip(integrators.STATES + ('m',) + COSTATES,
                           np.concatenate([g.x0, [1.0], costates])))
-        values.update(K=g.k0, t=0.0)
+        values.update(K=g.k0, t=0.0, l_t=self.initial_time_costate)
         return values
 
     def start(self):
@@ -143,7 +149,7 @@ class ConstantThrustProblem:
         """Propagate the extremal alone (no variations, time quadrature) to K = Kf: its state."""
         compiled = integrators.constant_thrust_extremal(
             self.spec.solver['integrator_tolerance'], self.form, self.regularised, self.homotopy,
-            self.geometry.perturbations, self.timed)
+            self.perturbations, self.timed)
         reset(compiled.integrator, compiled.layout.initial_state(self.initial_values(costates)),
               self.start(), pars)
         self._propagate(compiled.integrator)
@@ -180,12 +186,14 @@ class ConstantThrustEnd(ConstantThrustProblem):
 
     def __init__(self, spec, sigma, throttle_form, regularised, path):
         timed = spec.time_of_flight_days is not None
-        super().__init__(spec, sigma, throttle_form, regularised, 'hamiltonian', timed)
+        super().__init__(spec, sigma, throttle_form, regularised, 'hamiltonian', timed, sky=True)
         self.set_stage(*path)
         self.conditions = end_conditions.EndConditions(spec, self.geometry,
                                                        [COSTATES[i] for i in self.free])
-        self.end_function = integrators.constant_thrust_end(throttle_form,
-                                                            self.geometry.perturbations, timed)
+        self.end_function = integrators.constant_thrust_end(throttle_form, self.perturbations,
+                                                            timed)
+        self.gradient_names = (integrators.STATES + ('m',) + COSTATES
+                               + (integrators.CLOCK_STATES if self.clocked else ()))
         self.geometry.max_steps *= 2  # room for a longer range than the guess
         self.smooth_in_range = smooth_in_range(throttle_form)
 
@@ -198,19 +206,24 @@ class ConstantThrustEnd(ConstantThrustProblem):
             k_rates = rhs(final, pars=integrators.function_pars(rhs, pars),
                           time=self.pars['k_final'])
         return end_conditions.EndState(self.compiled.layout, final, phi, k_rates,
-                                       self.pars['k_final'], self._end_values(final, pars))
+                                       self.pars['k_final'],
+                                       self._end_values(self.compiled.layout, final, pars),
+                                       self.gradient_names)
 
     def _set_end(self, z):
         """Set K_f and l_t of the unknowns z; return (free costates, parameter vector)."""
         costates, k_final, l_t = self.conditions.split(z)
         self.pars.update(k_final=k_final)
-        if self.timed:
+        if self.clocked:
+            self.initial_time_costate = l_t
+        elif self.timed:
             self.pars[integrators.TIME_COSTATE] = l_t
         return costates, self.parameters(1.0)
 
-    def _end_values(self, final, pars):
+    def _end_values(self, layout, final, pars):
         """(H, its gradient, dH/dK, dt/dK) at the final state."""
-        return self.end_function(np.append(final[:14], self.pars['k_final']),
+        ends = final[layout.index(self.gradient_names)]
+        return self.end_function(np.append(ends, self.pars['k_final']),
                                  pars=integrators.function_pars(self.end_function, pars))
 
     def shoot(self, z):
@@ -225,10 +238,11 @@ class ConstantThrustEnd(ConstantThrustProblem):
         """Propagate z to K_f without variational equations: an `end_conditions.EndState`."""
         costates, pars = self._set_end(z)
         final = self.propagate_extremal(self.full_costates(costates), pars)
-        layout = integrators.constant_thrust_layout(self.regularised, self.geometry.perturbations,
+        layout = integrators.constant_thrust_layout(self.regularised, self.perturbations,
                                                     quadrature=True, timed=self.timed)
         return end_conditions.EndState(layout, final, None, None, self.pars['k_final'],
-                                       self._end_values(final, pars))
+                                       self._end_values(layout, final, pars),
+                                       self.gradient_names)
 
     def system(self, z_start, final=False):
         """Return the residual homotopy from z_start (final: Newton on R = 0 alone)."""
@@ -276,9 +290,13 @@ class ConstantThrustTrajectory(contract.Extremal):
         self.costates = np.asarray(costates, dtype=float)
         self.compiled = integrators.constant_thrust_extremal(
             self.spec.solver['integrator_tolerance'], problem.form, problem.regularised,
-            problem.homotopy, self.geometry.perturbations, problem.timed)
-        self.time_costate = (problem.pars[integrators.TIME_COSTATE] if problem.timed
-                             else None)
+            problem.homotopy, problem.perturbations, problem.timed)
+        self.clocked = problem.clocked
+        if problem.clocked:
+            self.time_costate = problem.initial_time_costate
+        else:
+            self.time_costate = (problem.pars[integrators.TIME_COSTATE] if problem.timed
+                                 else None)
         self.start = problem.start()
         self.initial_state = self.compiled.layout.initial_state(
             problem.initial_values(self.costates))
@@ -331,7 +349,8 @@ class ConstantThrustTrajectory(contract.Extremal):
     def _evaluate_outputs(self, states, k=None):
         """(S, delta, u_r, u_t, u_n) at states (in K: at the longitudes k)."""
         outputs = self.compiled.functions['outputs']
-        n = self._column('t')  # the outputs read every state but the time quadrature
+        # the outputs read every state but the time quadrature (clocked: every state)
+        n = len(self.compiled.layout.states) if self.clocked else self._column('t')
         pars = integrators.function_pars(outputs, self.pars, len(states))
         if self.regularised:
             return outputs(states[:, :n].T.copy(), pars=pars)
@@ -341,12 +360,18 @@ class ConstantThrustTrajectory(contract.Extremal):
         """Canonical histories at longitudes k: states, t, accel, mass, throttle, S."""
         states, k = self._states_at(k)
         switching, throttle, *direction = self._evaluate_outputs(states, k)
+        shadow = direction[3] if len(direction) > 3 else None  # a transfer with eclipses
+        direction = direction[:3]
         mass = states[:, self._column('m')]
-        accel = (throttle * self.values['thrust'] / mass)[:, None] * np.array(direction).T
+        force = throttle * self.values['thrust'] * (1.0 if shadow is None else shadow)
+        accel = (force / mass)[:, None] * np.array(direction).T
         costates = states[:, self.compiled.layout.index(COSTATES)]
-        return {'k': k, 'mee_lk': states[:, :6], 'costates': costates,
-                't': states[:, self._column('t')], 'accel': accel, 'mass': mass,
-                'throttle': throttle, 'switching': switching}
+        samples = {'k': k, 'mee_lk': states[:, :6], 'costates': costates,
+                   't': states[:, self._column('t')], 'accel': accel, 'mass': mass,
+                   'throttle': throttle, 'switching': switching}
+        if shadow is not None:
+            samples['shadow'] = shadow
+        return samples
 
     def thrust_arcs(self):
         """
@@ -412,8 +437,12 @@ class ConstantThrustTrajectory(contract.Extremal):
                         int(math.ceil(samples_per_revolution * (k_end - k_start)
                                       / (2 * math.pi))))
             history = self.profile_at(np.linspace(k_start, k_end, count + 1))
-            accel = history.accel_rtn_m_s2
-            direction = accel / np.linalg.norm(accel, axis=1)[:, None]
+            if 'shadow' in history.columns:  # the direction where the shadow cuts the thrust
+                states, k = self._states_at(history.k_rad)
+                direction = np.array(self._evaluate_outputs(states, k)[2:5]).T
+            else:
+                accel = history.accel_rtn_m_s2
+                direction = accel / np.linalg.norm(accel, axis=1)[:, None]
             arcs.append(certificate.ControlArc(history.time_s, craft.thrust_n * direction))
         duration = self.profile_at([self.geometry.kf]).time_s[-1]
         return certificate.control_from_thrust_arcs(arcs, duration, craft.exhaust_velocity_m_s,
@@ -461,7 +490,7 @@ class ConstantThrust(contract.Problem):
 
     def trajectory(self, costates, k_final=None, l_t=None):
         """Return the extremal of these seven costates at the end of the homotopy (tau = 1)."""
-        if self.spec.paper_end_conditions:
+        if end_conditions.paper(self.spec):
             problem = self.shooting(self.spec)
             problem.set_stage(*final_path(self.stages()[-1][1]))
         else:
@@ -552,7 +581,7 @@ class ConstantThrust(contract.Problem):
         Then, when the spec's end conditions are not the paper's, the stage that frees the
         end; the certificate flies the solution reached.
         """
-        paper = self.spec.paper_end_conditions
+        paper = end_conditions.paper(self.spec)
         label, result, z = 'warm_start', None, None
         if plan is not None:
             problem = run.problem(self.shooting)
@@ -593,7 +622,7 @@ class ConstantThrust(contract.Problem):
         extras = list(warm[len(COSTATES):])
         conditions = problem.conditions
         k_final = extras.pop(0) if conditions.free_range else conditions.geometry.kf
-        l_t = extras.pop(0) if conditions.timed else 0.0
+        l_t = extras.pop(0) if conditions.time_costate else 0.0
         z = conditions.join(warm[problem.free], k_final, l_t)
         try:
             system = problem.system(z)

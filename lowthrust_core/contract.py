@@ -39,10 +39,13 @@ class Extremal(abc.ABC):
 
     :ivar spec: the TransferSpec.
     :ivar geometry: the boundary data (`power_limited.Geometry`: x0, xf, K0, the K_f flown).
-    :ivar time_costate: the constant time costate l_t of a fixed-time problem, else None.
+    :ivar time_costate: the constant time costate l_t of a fixed-time problem, or l_t(K0) of
+        a clocked one, else None.
+    :ivar clocked: whether time and its costate are states (a force depends on time).
     """
 
     time_costate = None
+    clocked = False
 
     def profile_at(self, k):
         """Sample the extremal at the auxiliary longitudes k [rad] as an SI `profile.Profile`."""
@@ -52,7 +55,8 @@ class Extremal(abc.ABC):
         """Convert the canonical samples of `sample` to an SI `profile.Profile`."""
         s = samples
         return profile.build(self.spec.units, s['k'], self.geometry.k0, s['mee_lk'], s['t'],
-                             s['accel'], s['mass'], s['throttle'])
+                             s['accel'], s['mass'], s['throttle'], s.get('shadow'),
+                             self.spec.epoch_tdb_jd)
 
     @abc.abstractmethod
     def sample(self, k):

@@ -103,19 +103,53 @@ def power_limited_acceleration(x, lam, K, sigma):
     return tuple(factor * component for component in accel)
 
 
-def perturbing_acceleration(x, K, perturbations, parameters):
+def _arguments(force, parameters, t):
+    """Arguments after (x, K) of a force's `rtn`: its parameters, and t if it depends on time."""
+    values = (tuple(parameters[name] for name in force.parameters),)
+    return values + (t,) if force.time_dependent else values
+
+
+def perturbing_acceleration(x, K, perturbations, parameters, t=None):
     """
     Sum of the RTN accelerations of `perturbations` (classes of `forces`) at x, K [DU/TU^2].
 
     :param parameters: mapping from each runtime parameter name the perturbations read to its
         heyoka expression (a `hy.par` entry of the compiled system).
+    :param t: heyoka expression of the time [TU] since the epoch, for the forces that depend
+        on time (`time_dependent`).
     :return: (a_r, a_t, a_n), or None when the list is empty (the Keplerian field).
     """
     total = None
     for force in perturbations:
-        accel = force.rtn(x, K, tuple(parameters[name] for name in force.parameters))
+        accel = force.rtn(x, K, *_arguments(force, parameters, t))
         total = accel if total is None else tuple(a + b for a, b in zip(total, accel))
     return total
+
+
+def rtn_basis(x, K):
+    """
+    Radial, transverse and normal unit vectors (three 3-tuples of expressions) at x, K.
+
+    In the inertial frame of the elements, from the equinoctial frame f, g
+    (`elements.equinoctial_frame`): r^ = cos L f + sin L g, t^ = -sin L f + cos L g,
+    n^ = f x g = (2 iy, -2 ix, 1 - ix^2 - iy^2) / s2.
+    """
+    p, ex, ey, ix, iy, LK = x
+    L, q, xi, s2 = orbit_auxiliaries(x, K)
+    cos_l, sin_l = hy.cos(L), hy.sin(L)
+    f = ((1.0 + ix ** 2 - iy ** 2) / s2, 2.0 * ix * iy / s2, -2.0 * iy / s2)
+    g = (2.0 * ix * iy / s2, (1.0 - ix ** 2 + iy ** 2) / s2, 2.0 * ix / s2)
+    radial = tuple(cos_l * a + sin_l * b for a, b in zip(f, g))
+    transverse = tuple(-sin_l * a + cos_l * b for a, b in zip(f, g))
+    normal = (2.0 * iy / s2, -2.0 * ix / s2, (1.0 - ix ** 2 - iy ** 2) / s2)
+    return radial, transverse, normal
+
+
+def position(x, K):
+    """Inertial position r = (p/q) r^ [DU] at x, K (three expressions)."""
+    _, q, _, _ = orbit_auxiliaries(x, K)
+    radius = x[0] / q
+    return tuple(radius * component for component in rtn_basis(x, K)[0])
 
 
 def drift_hamiltonian(x, lam, K, accel):
@@ -133,7 +167,7 @@ def drift_hamiltonian(x, lam, K, accel):
     return x[0] ** 2 / q ** 3 * sum(a * b for a, b in zip(primer, accel))
 
 
-def perturbation_hamiltonian(x, lam, K, perturbations, parameters):
+def perturbation_hamiltonian(x, lam, K, perturbations, parameters, t=None):
     """
     Sum of the drift terms lambda . dx/dK of `perturbations` (classes of `forces`) at x, K.
 
@@ -142,12 +176,13 @@ def perturbation_hamiltonian(x, lam, K, perturbations, parameters):
 
     :param parameters: mapping from each runtime parameter name the perturbations read to its
         heyoka expression (a `hy.par` entry of the compiled system).
+    :param t: heyoka expression of the time [TU], for the forces that depend on time.
     :return: the expression, or None when the list is empty (the Keplerian field).
     """
     if not perturbations:
         return None
     primer, _ = primer_vector(x, lam, K)
-    return sum(force.drift(x, K, primer, tuple(parameters[name] for name in force.parameters))
+    return sum(force.drift(x, K, primer, *_arguments(force, parameters, t))
                for force in perturbations)
 
 

@@ -12,6 +12,10 @@ derived in docs/method.md, section 9 (H is the problem's Hamiltonian in K, with 
 - angular_range free, final_longitude free: K_f is an unknown, l_LK(K_f) = 0, H(K_f) = 0.
 - time_of_flight_days given: the time costate l_t is an unknown (a constant: the time appears
   in no equation), every Hamiltonian gains l_t dt/dK, and t(K_f) = T.
+- a force that depends on time (`forces`: the Sun, the Moon, the shadow): t and l_t are
+  states, l_t' = -dH/dt, the unknown is l_t(K0); with a free flight time its transversality
+  condition l_t(K_f) = 0 is a row, with a fixed one t(K_f) = T as above
+  (docs/method.md#time-as-a-state).
 
 A variant is solved from the paper's solution over the guessed range (where K_f = K0 + 2 pi N
 and l_t = 0 solve it) by one more continuation stage on the residual homotopy
@@ -24,7 +28,7 @@ import math
 
 import numpy as np
 
-from . import continuation, integrators
+from . import continuation, forces, integrators
 
 TIME_COSTATE = integrators.TIME_COSTATE
 K_FINAL = 'k_final'
@@ -46,12 +50,14 @@ class EndConditions:
         self.free_longitude = spec.final_longitude == 'free'
         self.free_range = spec.angular_range == 'free'
         self.timed = spec.time_of_flight_days is not None
+        self.clocked = integrators.clocked(geometry.perturbations)
+        self.time_costate = self.timed or self.clocked  # l_t is an unknown
         self.time_of_flight = (spec.time_of_flight_days * 86400.0 / spec.units.time_s
                                if self.timed else None)
         self.geometry = geometry
         self.arrival_longitude = geometry.kf  # L0 + 2 pi N: K0 = L0 and L_K(K0) = 0
         self.unknowns = (tuple(costate_names) + ((K_FINAL,) if self.free_range else ())
-                         + ((TIME_COSTATE,) if self.timed else ()))
+                         + ((TIME_COSTATE,) if self.time_costate else ()))
         self.elements = [integrators.STATES[i] for i in geometry.free if i < 5]
         self.in_plane = 5 not in geometry.free  # coplanar: L_K stays 0, no L_K row
         self.rows = tuple(self._rows(costate_names))
@@ -66,20 +72,22 @@ class EndConditions:
             rows.append(HAMILTONIAN_ROW)
         if self.timed:
             rows.append('t')
+        elif self.clocked:
+            rows.append(TIME_COSTATE)  # free flight time: l_t(K_f) = 0
         return rows
 
     def split(self, z):
         """Return (free costates, K_f [rad], l_t) from the unknowns z."""
         z = np.asarray(z, dtype=float)
-        n = len(self.unknowns) - self.free_range - self.timed
+        n = len(self.unknowns) - self.free_range - self.time_costate
         k_final = z[n] if self.free_range else self.geometry.kf
-        l_t = z[-1] if self.timed else 0.0
+        l_t = z[-1] if self.time_costate else 0.0
         return z[:n], float(k_final), float(l_t)
 
     def join(self, costates, k_final, l_t):
         """Return the unknowns z from free costates, K_f and l_t."""
         return np.concatenate([costates, [k_final] if self.free_range else [],
-                               [l_t] if self.timed else []])
+                               [l_t] if self.time_costate else []])
 
     def values(self, end):
         """
@@ -104,7 +112,8 @@ class EndConditions:
                 explicit = 1.0
             elif row == HAMILTONIAN_ROW:
                 value = end.hamiltonian
-                gradient[:len(end.hamiltonian_gradient)] = end.hamiltonian_gradient
+                gradient[[index[name] for name in end.gradient_names]] = (
+                    end.hamiltonian_gradient)
                 explicit = end.hamiltonian_k
                 if not self.free_longitude and not self.in_plane:
                     value += end.final[index['l_LK']]
@@ -112,7 +121,7 @@ class EndConditions:
             elif row == 't':
                 value = end.final[index['t']] - self.time_of_flight
                 gradient[index['t']] = 1.0
-            else:  # LK (fixed range), l_LK, l_m: zero at the end
+            else:  # LK (fixed range), l_LK, l_m, l_t (clocked, free time): zero at the end
                 value = end.final[index[row]]
                 gradient[index[row]] = 1.0
             rows.append(value)
@@ -148,7 +157,8 @@ class EndConditions:
                 row = np.insert(row, self.unknowns.index(K_FINAL),
                                 gradient @ end.k_rates + explicit)
             jacobian[r] = row
-        if self.free_range and self.timed:  # H holds l_t dt/dK: its explicit l_t derivative
+        if self.free_range and self.timed and not self.clocked:
+            # H holds the parameter l_t in l_t dt/dK: its explicit l_t derivative
             h_row = self.rows.index(HAMILTONIAN_ROW)
             jacobian[h_row, self.unknowns.index(TIME_COSTATE)] += end.time_rate
         return rows, jacobian
@@ -164,11 +174,12 @@ class EndState:
         None for a residual alone.
     :ivar k_rates: d final / dK at K_f (None for a residual alone).
     :ivar k_final: K_f [rad].
-    :ivar hamiltonian: H at K_f; hamiltonian_gradient: dH / d the first states; hamiltonian_k:
-        the explicit dH/dK.
+    :ivar hamiltonian: H at K_f; hamiltonian_gradient: dH / d the states `gradient_names`
+        (the first states, and t, l_t of a clocked system); hamiltonian_k: the explicit dH/dK.
     """
 
-    def __init__(self, layout, final, sensitivities, k_rates, k_final, end_values):
+    def __init__(self, layout, final, sensitivities, k_rates, k_final, end_values,
+                 gradient_names=None):
         self.layout = layout
         self.final = final
         self.sensitivities = sensitivities
@@ -177,6 +188,8 @@ class EndState:
         count = len(end_values) - 3
         self.hamiltonian = float(end_values[0])
         self.hamiltonian_gradient = np.asarray(end_values[1:1 + count])
+        self.gradient_names = (layout.states[:count] if gradient_names is None
+                               else tuple(gradient_names))
         self.hamiltonian_k = float(end_values[1 + count])
         self.time_rate = float(end_values[2 + count])
 
@@ -214,11 +227,47 @@ class ResidualHomotopy:
 
 STAGE = 'end_conditions'
 """Label of the continuation stage that frees the end."""
+SHADOW_START_SMOOTHING = 8.0
+"""Eclipse smoothing at which the shadow enters (the end conditions' stage): a half-width of
+8 apparent solar radii (about 4 deg, some 15 minutes of a GEO orbit) of the shadow's edge."""
+SHADOW_SHARPENING = 4.0
+"""Ratio of the eclipse smoothings of consecutive stages, down to solver.eclipse_smoothing."""
+
+
+def shadow_smoothings(spec):
+    """Eclipse smoothings of the stages that bring the shadow in and sharpen it, or ()."""
+    if not forces.thrust_factors(forces.active(spec)):
+        return ()
+    final = spec.solver['eclipse_smoothing']
+    values = [max(SHADOW_START_SMOOTHING, final)]
+    while values[-1] > final * (1.0 + 1e-9):
+        values.append(max(values[-1] / SHADOW_SHARPENING, final))
+    return tuple(values)
+
+
+def _smoothed(factory, smoothing):
+    """Return the factory of the shooting function at another eclipse smoothing."""
+    return lambda spec: factory(spec.with_solver(eclipse_smoothing=smoothing))
+
+
+def clocked(spec):
+    """Tell whether a spec has a force that depends on time (t and l_t are then states)."""
+    return forces.time_dependent(forces.active(spec))
+
+
+def paper(spec):
+    """Tell whether a spec's end is Petukhov's and its forces independent of time."""
+    return spec.paper_end_conditions and not clocked(spec)
 
 
 def extra_count(spec):
-    """Unknowns past the costates of a spec's end conditions: K_f (free range), l_t (timed)."""
-    return int(spec.angular_range == 'free') + int(spec.time_of_flight_days is not None)
+    """
+    Unknowns past the costates of a spec's end conditions.
+
+    K_f (a free range), l_t (a fixed time, or a force that depends on time).
+    """
+    return (int(spec.angular_range == 'free')
+            + int(spec.time_of_flight_days is not None or clocked(spec)))
 
 
 def free_end_stage(run, factory, start):
@@ -235,9 +284,12 @@ def free_end_stage(run, factory, start):
     With a free range and a free final longitude the stage is the search over revolution
     counts when the shooting function is smooth in K_f (power-limited, minimum time); else
     (fuel-optimal at a fixed time) the local stage, which ends on the stationary point
-    nearest the guess.
+    nearest the guess. With the shadow the stage runs at a broad eclipse smoothing, and
+    stages of the same residual homotopy sharpen it to solver.eclipse_smoothing
+    (docs/method.md#bringing-the-sky-in).
     """
-    problem = run.problem(factory)
+    smoothings = shadow_smoothings(run.spec)
+    problem = run.problem(_smoothed(factory, smoothings[0]) if smoothings else factory)
     conditions = problem.conditions
     z0 = conditions.join(start, conditions.geometry.kf, 0.0)
     if conditions.free_range and conditions.free_longitude and problem.smooth_in_range:
@@ -249,6 +301,16 @@ def free_end_stage(run, factory, start):
             return start_failed(run, z0, error), problem, start
         result = run.continue_stage(STAGE, problem, system, z0, run.stage_end_tolerance(),
                                     set_up=1)
+    for smoothing in smoothings[1:]:
+        if not result.converged:
+            break
+        problem = run.problem(_smoothed(factory, smoothing))
+        try:
+            system = problem.system(result.z)
+        except integrators.IntegrationError as error:
+            return start_failed(run, result.z, error), problem, conditions.split(result.z)[0]
+        result = run.continue_stage('sharpen_eclipses', problem, system, result.z,
+                                    run.stage_end_tolerance(), set_up=1)
     if result.converged and run.polish:
         problem = run.problem(factory, coarse=False)
         result = run.continue_stage('polish', problem, problem.system(result.z, final=True),

@@ -1,10 +1,9 @@
 """
 Perturbing forces: the force-model seam of the dynamics and of the certificate.
 
-A perturbation is an acceleration that does not depend on time (the condition under which
-the auxiliary longitude K keeps the flight time optimal by itself: Petukhov 2019, conclusion).
-Each one gives two independent formulas of the same acceleration, and the term it adds to
-every Hamiltonian:
+A perturbation is an acceleration, or a factor of the thrust (the Earth's shadow). Each one
+gives two independent formulas of the same quantity, and the term it adds to every
+Hamiltonian:
 
 1. `rtn(x, K, parameters)`: heyoka expressions (a_r, a_t, a_n) [DU/TU^2] in the radial /
    transverse / normal frame as functions of the modified equinoctial state
@@ -19,11 +18,26 @@ every Hamiltonian:
    q cancelled, the terms regrouped. `dynamics.perturbation_hamiltonian` adds it to every
    Hamiltonian, so that the costate equations still come from symbolic differentiation.
 
+A force that depends on time (the Sun, the Moon: their positions move) sets
+`time_dependent = True`; its `rtn(x, K, parameters, t)` and `drift(x, K, primer, parameters,
+t)` then take the heyoka expression t of the flight time [TU] since the epoch (the state t
+of the extremal) and its `inertial(r, values, t)` the time t [TU]; its `values(spec)` may
+read `spec.epoch_tdb_jd`. Time then is a state of every extremal with its costate l_t,
+l_t' = -dH/dt (`integrators`, docs/method.md#time-as-a-state).
+
+A thrust factor (`kind = 'thrust_factor'`: the shadow) has no acceleration of its own:
+`factor(x, K, parameters, t)` is a heyoka expression nu in [0, 1] that multiplies the thrust
+(and the available power of the power-limited problem), `hard(r, values, t)` its numpy
+counterpart for the certificate (the unsmoothed model); its `values(spec)` read the smoothing
+`spec.solver['eclipse_smoothing']`, which the continuation lowers stage by stage
+(docs/method.md#bringing-the-sky-in).
+
 `parameters` names the runtime parameters (`hy.par`) the RTN expressions read, `values(spec)`
 gives them in canonical units, in the same order. A compiled system therefore depends on
 which perturbations are present (their names), not on their coefficients: a new J2 value does
 not recompile. `active(spec)` lists the perturbations of a spec; an empty list is the
-Keplerian field, compiled exactly as before the seam existed.
+Keplerian field, compiled exactly as before the seam existed, and a list of time-independent
+forces compiles exactly as before time-dependent forces existed.
 """
 
 import math
@@ -66,6 +80,8 @@ class J2:
     """
 
     name = 'j2'
+    kind = 'acceleration'
+    time_dependent = False
     parameters = ('j2_r2',)
 
     @staticmethod
@@ -109,9 +125,27 @@ class J2:
         return factor * np.array([x * (1.0 - ratio), y * (1.0 - ratio), z * (3.0 - ratio)])
 
 
+KNOWN = {J2.name: J2}
+"""The perturbations by name (`by_names`); `register` adds one."""
+
+
+def register(force):
+    """Make a force class known by its name to `by_names` (the compiled-system caches)."""
+    KNOWN[force.name] = force
+    return force
+
+
+SKY = {'sun': 'sun', 'moon': 'moon', 'cylindrical': 'shadow_cylindrical',
+       'conical': 'shadow_conical'}
+"""Names of the forces of the spec's third_body and eclipses keys (`third_body`, `shadow`,
+registered by `spec`, the module that reads those keys)."""
+
+
 def active(spec):
     """Return the perturbations of a spec as a tuple of classes (empty: Keplerian)."""
-    return (J2,) if spec.j2 != 0.0 else ()
+    steady = (J2,) if spec.j2 != 0.0 else ()
+    sky = tuple(spec.third_body) + (() if spec.eclipses == 'none' else (spec.eclipses,))
+    return steady + by_names(tuple(SKY[key] for key in sky))
 
 
 def names(perturbations):
@@ -120,16 +154,44 @@ def names(perturbations):
 
 
 def parameter_names(perturbations):
-    """Runtime parameter names of a perturbation list, in order."""
-    return tuple(name for force in perturbations for name in force.parameters)
+    """
+    Runtime parameter names of a perturbation list, in order, each once.
+
+    Forces may share a parameter (the epoch of the ephemeris of the Sun and of the Moon): it
+    is listed where it first appears, and every force reads the same `hy.par`.
+    """
+    return tuple(dict.fromkeys(name for force in perturbations for name in force.parameters))
 
 
 def parameter_values(perturbations, spec):
-    """Runtime parameter values of a perturbation list for a spec, in order."""
-    return tuple(value for force in perturbations for value in force.values(spec))
+    """Runtime parameter values of a perturbation list for a spec, in the order of the names."""
+    values = {}
+    for force in perturbations:
+        for name, value in zip(force.parameters, force.values(spec)):
+            values.setdefault(name, value)
+    return tuple(values[name] for name in parameter_names(perturbations))
 
 
 def by_names(key):
     """Perturbation classes from a cache key of `names`."""
-    known = {force.name: force for force in (J2,)}
-    return tuple(known[name] for name in key)
+    return tuple(KNOWN[name] for name in key)
+
+
+def time_dependent(perturbations):
+    """Tell whether a perturbation list (classes) holds a force that depends on time."""
+    return any(force.time_dependent for force in perturbations)
+
+
+def accelerations(perturbations):
+    """Return those of a perturbation list that are accelerations, not thrust factors."""
+    return tuple(force for force in perturbations if force.kind == 'acceleration')
+
+
+def thrust_factors(perturbations):
+    """Return those of a perturbation list that are thrust factors (the shadow)."""
+    return tuple(force for force in perturbations if force.kind == 'thrust_factor')
+
+
+def steady(perturbations):
+    """Return those of a perturbation list that do not depend on time (before the sky)."""
+    return tuple(force for force in perturbations if not force.time_dependent)

@@ -7,6 +7,11 @@ initial state, the initial longitude and the runtime parameters (`hy.par`). Pert
 (`forces`) enter by name: their coefficients are runtime parameters, so a new J2 value does not
 recompile, and without perturbations the Keplerian equations are compiled unchanged.
 
+A force that depends on time (`forces`, `time_dependent`) makes the time t [TU] and its
+costate l_t states of the extremal: every Hamiltonian gains l_t dt/dK, t' = dH/dl_t = dt/dK
+and l_t' = -dH/dt by symbolic differentiation (docs/method.md#time-as-a-state); a list of
+time-independent forces compiles exactly the systems it compiled before (`clocked`).
+
 Every compiled system comes with its `Layout`: the names of its state components, of its
 runtime parameters and of the arguments of its variational equations, used by name
 everywhere (canonical units, independent variable K [rad] or s).
@@ -100,9 +105,33 @@ def _parameter_map(parameters):
     return {name: hy.par[i] for i, name in enumerate(parameters)}
 
 
-def _drift(x, lam, K, perturbations, par):
-    """Drift Hamiltonian of a cache key of `forces.names` (None if empty)."""
-    return dynamics.perturbation_hamiltonian(x, lam, K, forces.by_names(perturbations), par)
+def _drift(x, lam, K, perturbations, par, t=None):
+    """Drift Hamiltonian of a cache key of `forces.names` (None if no acceleration)."""
+    return dynamics.perturbation_hamiltonian(
+        x, lam, K, forces.accelerations(forces.by_names(perturbations)), par, t)
+
+
+def clocked(perturbations):
+    """Tell whether a cache key holds a force that depends on time: t, l_t are then states."""
+    return forces.time_dependent(forces.by_names(perturbations))
+
+
+def _clock(perturbations):
+    """Return the heyoka variables (t, l_t) of a clocked system, else None."""
+    return hy.make_vars('t', TIME_COSTATE) if clocked(perturbations) else None
+
+
+def thrust_factor(x, K, perturbations, par, t):
+    """Factor of the thrust (and of the available power): the product of the nu, or None."""
+    total = None
+    for force in forces.thrust_factors(forces.by_names(perturbations)):
+        nu = force.factor(x, K, tuple(par[name] for name in force.parameters), t)
+        total = nu if total is None else total * nu
+    return total
+
+
+def _scaled(value, factor):
+    return value if factor is None else value * factor
 
 
 def _with_drift(hamiltonian, drift):
@@ -113,33 +142,55 @@ POWER_LIMITED_PARAMETERS = ('sigma',)
 """Runtime parameters of the power-limited systems before the time costate's and the
 perturbations': sigma, the costate scale of `dynamics.power_limited_hamiltonian`."""
 TIME_COSTATE = 'l_t'
-"""Name of the time costate: a runtime parameter (it is constant, time appearing nowhere) of
-the systems of fixed-time problems, whose Hamiltonians gain l_t dt/dK."""
+"""Name of the time costate: a runtime parameter of the systems of fixed-time problems (it is
+constant when time appears nowhere), whose Hamiltonians gain l_t dt/dK; a state of the clocked
+systems (`clocked`)."""
+CLOCK_STATES = ('t', TIME_COSTATE)
+"""The states a clocked system appends: the time [TU] since the epoch and its costate."""
 
 
-def _with_time_costate(hamiltonian, x, K, par, timed):
+def _with_time_costate(hamiltonian, x, K, par, timed, clock=None):
+    if clock is not None:
+        return hamiltonian + clock[1] * dynamics.time_rate(x, K)
     return hamiltonian + par[TIME_COSTATE] * dynamics.time_rate(x, K) if timed else hamiltonian
+
+
+def _time_parameter(perturbations, timed):
+    """(l_t,) when the time costate is a runtime parameter: a fixed time, not clocked."""
+    return (TIME_COSTATE,) if timed and not clocked(perturbations) else ()
 
 
 def power_limited_parameters(perturbations, timed):
     """Runtime parameter names of a power-limited system, in order."""
-    return (POWER_LIMITED_PARAMETERS + ((TIME_COSTATE,) if timed else ())
+    return (POWER_LIMITED_PARAMETERS + _time_parameter(perturbations, timed)
             + forces.parameter_names(forces.by_names(perturbations)))
 
 
-def power_limited_hamiltonian(x, lam, K, perturbations, timed):
-    """Hamiltonian of the power-limited problem in the force model: (H, name -> hy.par)."""
+def power_limited_hamiltonian(x, lam, K, perturbations, timed, clock=None):
+    """
+    Hamiltonian of the power-limited problem in the force model: (H, name -> hy.par).
+
+    With a thrust factor nu (the shadow) the available power is nu P: H1 = nu sigma k A.A and
+    a = nu sigma sqrt(p)/q A (docs/method.md#the-shadow-in-the-hamiltonians). clock: the
+    variables (t, l_t) of a clocked system.
+    """
     par = _parameter_map(power_limited_parameters(perturbations, timed))
-    hamiltonian = dynamics.power_limited_hamiltonian(x, lam, K, par['sigma'])
-    hamiltonian = _with_drift(hamiltonian, _drift(x, lam, K, perturbations, par))
-    return _with_time_costate(hamiltonian, x, K, par, timed), par
+    t = None if clock is None else clock[0]
+    factor = thrust_factor(x, K, perturbations, par, t)
+    hamiltonian = dynamics.power_limited_hamiltonian(x, lam, K, _scaled(par['sigma'], factor))
+    hamiltonian = _with_drift(hamiltonian, _drift(x, lam, K, perturbations, par, t))
+    return _with_time_costate(hamiltonian, x, K, par, timed, clock), par
 
 
 def _power_limited_system(perturbations, timed):
     x, lam = dynamics.state_variables()
-    hamiltonian, par = power_limited_hamiltonian(x, lam, hy.time, perturbations, timed)
+    clock = _clock(perturbations)
+    hamiltonian, par = power_limited_hamiltonian(x, lam, hy.time, perturbations, timed, clock)
     parameters = power_limited_parameters(perturbations, timed)
-    return x, lam, par, parameters, dynamics.canonical_equations(hamiltonian, x, lam)
+    system = dynamics.canonical_equations(hamiltonian, x, lam)
+    if clock is not None:
+        system = system + dynamics.canonical_equations(hamiltonian, clock[:1], clock[1:])
+    return x, lam, par, parameters, system, clock
 
 
 @functools.lru_cache(maxsize=None)
@@ -148,18 +199,23 @@ def power_limited_variational(tolerance, perturbations=(), timed=False):
     Integrator of the power-limited extremals with first-order variations wrt lambda0.
 
     timed: the fixed-time system, with the time t [TU] as a state and the time costate l_t
-    as a runtime parameter and a variational argument.
+    as a runtime parameter and a variational argument. A clocked system has t and l_t as
+    states, l_t(K0) a variational argument.
     """
     def build():
-        x, lam, par, parameters, system = _power_limited_system(perturbations, timed)
+        x, lam, par, parameters, system, clock = _power_limited_system(perturbations, timed)
         arguments = list(lam)
         states = STATES + COSTATES
-        if timed:
+        if clock is not None:
+            arguments.append(clock[1])
+            states = states + CLOCK_STATES
+        elif timed:
             system = system + [(hy.make_vars('t'), dynamics.time_rate(x, hy.time))]
             arguments.append(par[TIME_COSTATE])
             states = states + ('t',)
         variational = hy.var_ode_sys(system, arguments, order=1)
-        layout = Layout(states, parameters, COSTATES + ((TIME_COSTATE,) if timed else ()))
+        layout = Layout(states, parameters,
+                        COSTATES + ((TIME_COSTATE,) if timed or clock is not None else ()))
         integrator = hy.taylor_adaptive(variational, [1.0] + [0.0] * (len(states) - 1),
                                         tol=tolerance, compact_mode=True,
                                         pars=[1.0] * len(parameters))
@@ -173,25 +229,43 @@ def power_limited_extremal(tolerance, perturbations=(), timed=False):
     Integrator of the power-limited extremals with time and cost quadratures.
 
     State: x, lambda, t [TU], J1 = 1/2 integral a^2 dt [DU^2/TU^3]; function 'control':
-    (x, lambda; par sigma; time K) -> (a_r, a_t, a_n) [DU/TU^2] of the thrust.
+    (x, lambda; par sigma; time K) -> (a_r, a_t, a_n) [DU/TU^2] of the thrust. Clocked: x,
+    lambda, t, l_t, J1, and 'control' reads (x, lambda, t); with a thrust factor nu,
+    J1 = 1/2 integral a^2/nu dt (the energy of the available power nu P) and the function
+    'shadow': (x, t; time K) -> nu.
     """
     def build():
-        x, lam, par, parameters, system = _power_limited_system(perturbations, timed)
-        t, cost = hy.make_vars('t', 'J1')
-        accel = dynamics.power_limited_acceleration(x, lam, hy.time, par['sigma'])
+        x, lam, par, parameters, system, clock = _power_limited_system(perturbations, timed)
+        cost = hy.make_vars('J1')
         dt_dk = dynamics.time_rate(x, hy.time)
-        system = system + [(t, dt_dk),
-                           (cost, 0.5 * sum(a ** 2 for a in accel) * dt_dk)]
-        layout = Layout(STATES + COSTATES + ('t', 'J1'), parameters)
-        integrator = hy.taylor_adaptive(system, [1.0] + [0.0] * 13, tol=tolerance,
-                                        compact_mode=True, pars=[1.0] * len(parameters))
-        control = hy.cfunc(list(accel), vars=list(x) + list(lam))
-        return Compiled(integrator, layout, {'control': control})
+        functions = {}
+        if clock is None:
+            t = hy.make_vars('t')
+            accel = dynamics.power_limited_acceleration(x, lam, hy.time, par['sigma'])
+            system = system + [(t, dt_dk),
+                               (cost, 0.5 * sum(a ** 2 for a in accel) * dt_dk)]
+            layout = Layout(STATES + COSTATES + ('t', 'J1'), parameters)
+            variables = list(x) + list(lam)
+        else:
+            factor = thrust_factor(x, hy.time, perturbations, par, clock[0])
+            unshadowed = dynamics.power_limited_acceleration(x, lam, hy.time, par['sigma'])
+            accel = tuple(_scaled(a, factor) for a in unshadowed)
+            system = system + [(cost, 0.5 * _scaled(sum(a ** 2 for a in unshadowed), factor)
+                                * dt_dk)]
+            layout = Layout(STATES + COSTATES + CLOCK_STATES + ('J1',), parameters)
+            variables = list(x) + list(lam) + [clock[0]]
+            if factor is not None:
+                functions['shadow'] = hy.cfunc([factor], vars=list(x) + [clock[0]])
+        integrator = hy.taylor_adaptive(system, [1.0] + [0.0] * (len(system) - 1),
+                                        tol=tolerance, compact_mode=True,
+                                        pars=[1.0] * len(parameters))
+        functions['control'] = hy.cfunc(list(accel), vars=variables)
+        return Compiled(integrator, layout, functions)
     return _timed(('power_limited_extremal', tolerance, perturbations, timed), build)
 
 
 def _end_function(hamiltonian, variables, K):
-    """Compile (H, dH/d variables..., dH/dK, dt/dK) over variables + [K]."""
+    """Compile (H, dH/d variables..., dH/dK, dt/dK) over variables + [K] (x first)."""
     x = variables[:6]
     outputs = ([hamiltonian] + [hy.diff(hamiltonian, v) for v in variables]
                + [hy.diff(hamiltonian, K), dynamics.time_rate(x, K)])
@@ -203,14 +277,16 @@ def power_limited_end(perturbations=(), timed=False):
     """
     Compiled (H, dH/dx, dH/dlambda, dH/dK, dt/dK) of the power-limited Hamiltonian.
 
-    Over the variables (x, lambda, K) and the parameters of `power_limited_parameters`: the
-    terminal conditions of free end points (docs/method.md, section 9) read it.
+    Over the variables (x, lambda, K) (clocked: (x, lambda, t, l_t, K)) and the parameters
+    of `power_limited_parameters`: the terminal conditions of free end points
+    (docs/method.md, section 9) read it.
     """
     def build():
         x, lam = dynamics.state_variables()
         K = hy.make_vars('K_end')
-        hamiltonian, _ = power_limited_hamiltonian(x, lam, K, perturbations, timed)
-        return _end_function(hamiltonian, list(x) + list(lam), K)
+        clock = _clock(perturbations)
+        hamiltonian, _ = power_limited_hamiltonian(x, lam, K, perturbations, timed, clock)
+        return _end_function(hamiltonian, list(x) + list(lam) + list(clock or ()), K)
     return _timed(('power_limited_end', perturbations, timed), build)
 
 
@@ -289,7 +365,7 @@ blended right-hand sides of Petukhov (2019) eq. 30 with the mass equations resto
 
 def constant_thrust_parameters(perturbations=(), timed=False):
     """Runtime parameter names of a constant-thrust system, in order."""
-    return (CT_PARAMETERS + ((TIME_COSTATE,) if timed else ())
+    return (CT_PARAMETERS + _time_parameter(perturbations, timed)
             + forces.parameter_names(forces.by_names(perturbations)))
 
 
@@ -299,10 +375,14 @@ def constant_thrust_layout(regularised, perturbations=(), quadrature=False, time
 
     States x (6), m, lambda (6), l_m, then K when integrated in s (regularised), then the time
     t [TU] when `quadrature` or `timed`; the variational arguments are (lambda0, l_m0, tau),
-    and l_t when timed (a fixed-time system).
+    and l_t when timed (a fixed-time system). A clocked system ends with the states t, l_t
+    (no quadrature), l_t(K0) a variational argument.
     """
     states = STATES + ('m',) + COSTATES + ('l_m',) + (('K',) if regularised else ())
     parameters = constant_thrust_parameters(perturbations, timed)
+    if clocked(perturbations):
+        return Layout(states + CLOCK_STATES, parameters,
+                      () if quadrature else COSTATES + ('l_m', 'tau', TIME_COSTATE))
     if quadrature:
         return Layout(states + ('t',), parameters)
     if timed:
@@ -317,29 +397,40 @@ def _constant_thrust_system(throttle_form, regularised, homotopy, perturbations,
     throttle_form: 'full' (delta = 1: minimum time) or one of dynamics.SWITCH_SMOOTHINGS.
     regularised: integrate in s with dK/ds = sqrt(S^2 + eps_S) (K is then the last state),
     else in K. homotopy: one of HOMOTOPIES. timed: the Hamiltonian gains l_t dt/dK (only
-    with the 'hamiltonian' homotopy). Returns (system, switching S, throttle delta,
-    direction, K expression, dt/d(independent variable), the Hamiltonian H(delta(S)) or None
-    for eq. 30).
+    with the 'hamiltonian' homotopy). A clocked system (a force depending on time) appends
+    (t, l_t) to the canonical pairs, after K; a thrust factor nu multiplies T and sigma.
+    Returns (system, switching S, throttle delta, direction, K expression,
+    dt/d(independent variable), the Hamiltonian H(delta(S)) or None for eq. 30, the thrust
+    factor or None).
     """
     x, lam = dynamics.state_variables()
     m, l_m, placeholder = hy.make_vars('m', 'l_m', 'throttle_placeholder')
     K = hy.make_vars('K') if regularised else hy.time
+    clock = _clock(perturbations)
+    t = None if clock is None else clock[0]
     par = _parameter_map(constant_thrust_parameters(perturbations, timed))
     weight = par['w0'] + par['w1'] * par['tau']
     eps = par['eps0'] + par['eps1'] * par['tau']
     switching = dynamics.switching_function(x, m, lam, l_m, K, par['exhaust_velocity'])
     throttle = (hy.expression(1.0) if throttle_form == 'full'
                 else dynamics.smoothed_throttle(switching, eps, throttle_form))
-    drift = _drift(x, lam, K, perturbations, par)
+    drift = _drift(x, lam, K, perturbations, par, t)
+    factor = thrust_factor(x, K, perturbations, par, t)
     value = None
+    clock_pairs = []
     if homotopy == 'hamiltonian':
-        h_om = dynamics.power_limited_hamiltonian(x, lam, K, par['sigma'])
+        h_om = dynamics.power_limited_hamiltonian(x, lam, K, _scaled(par['sigma'], factor))
         h_ot = dynamics.constant_thrust_hamiltonian(x, m, lam, l_m, K, placeholder,
-                                                    par['thrust'], par['exhaust_velocity'])
+                                                    _scaled(par['thrust'], factor),
+                                                    par['exhaust_velocity'])
         hamiltonian = _with_drift((1.0 - weight) * h_om + weight * h_ot, drift)
-        hamiltonian = _with_time_costate(hamiltonian, x, K, par, timed)
+        hamiltonian = _with_time_costate(hamiltonian, x, K, par, timed, clock)
         pairs = dynamics.canonical_equations(hamiltonian, list(x) + [m], list(lam) + [l_m])
+        if clock is not None:
+            clock_pairs = dynamics.canonical_equations(hamiltonian, clock[:1], clock[1:])
         value = hy.subs(hamiltonian, {'throttle_placeholder': throttle})
+    elif clock is not None:
+        raise ValueError('time-dependent forces need the hamiltonian homotopy')
     else:
         rates = dynamics.petukhov_blend_rates(x, m, lam, l_m, K, weight, placeholder,
                                               par['thrust'], par['exhaust_velocity'],
@@ -352,13 +443,16 @@ def _constant_thrust_system(throttle_form, regularised, homotopy, perturbations,
                      + [r + e for r, e in zip(rates[7:13], extra[6:])] + [rates[13]])
         pairs = list(zip(list(x) + [m] + list(lam) + [l_m], rates))
     system = [(v, hy.subs(rhs, {'throttle_placeholder': throttle})) for v, rhs in pairs]
+    clock_pairs = [(v, hy.subs(rhs, {'throttle_placeholder': throttle}))
+                   for v, rhs in clock_pairs]
     dt = dynamics.time_rate(x, K)
     if regularised:
         stretch = hy.sqrt(switching ** 2 + par['eps_s0'] + par['eps_s1'] * eps ** 2)
         system = [(v, stretch * rhs) for v, rhs in system] + [(K, stretch)]
+        clock_pairs = [(v, stretch * rhs) for v, rhs in clock_pairs]
         dt = dt * stretch
     direction = dynamics.thrust_direction(x, lam, K)
-    return system, switching, throttle, direction, K, dt, value
+    return system + clock_pairs, switching, throttle, direction, K, dt, value, factor
 
 
 def _events(regularised, K):
@@ -378,9 +472,9 @@ def constant_thrust_variational(tolerance, throttle_form, regularised, homotopy=
     """
     def build():
         layout = constant_thrust_layout(regularised, perturbations, timed=timed)
-        system, _, _, _, K, dt, _ = _constant_thrust_system(throttle_form, regularised,
-                                                            homotopy, perturbations, timed)
-        if timed:
+        system, _, _, _, K, dt, _, _ = _constant_thrust_system(throttle_form, regularised,
+                                                               homotopy, perturbations, timed)
+        if timed and not clocked(perturbations):
             system = system + [(hy.make_vars('t'), dt)]
         variables = [v for v, _ in system]
         arguments = [variables[layout.index(name)] if name in layout.states
@@ -402,19 +496,24 @@ def constant_thrust_extremal(tolerance, throttle_form, regularised, homotopy='ha
     Integrate constant-thrust extremals with the time quadrature t [TU] appended to the state.
 
     Function 'outputs': (S, delta, u_r, u_t, u_n) as a compiled function of the states
-    (without t): switching function, throttle and thrust direction.
+    (without t): switching function, throttle and thrust direction. Clocked: t is a state
+    of the system (no quadrature), the outputs read every state, and a thrust factor nu
+    (the shadow) is a sixth output.
     """
     def build():
         layout = constant_thrust_layout(regularised, perturbations, quadrature=True,
                                         timed=timed)
-        system, switching, throttle, direction, K, dt, _ = _constant_thrust_system(
+        system, switching, throttle, direction, K, dt, _, factor = _constant_thrust_system(
             throttle_form, regularised, homotopy, perturbations, timed)
         variables = [v for v, _ in system]
-        t = hy.make_vars('t')
-        integrator = hy.taylor_adaptive(system + [(t, dt)], [1.0] + [0.0] * len(system),
+        if not clocked(perturbations):
+            system = system + [(hy.make_vars('t'), dt)]
+        integrator = hy.taylor_adaptive(system, [1.0] + [0.0] * (len(system) - 1),
                                         tol=tolerance, compact_mode=True,
                                         t_events=_events(regularised, K))
-        outputs = hy.cfunc([switching, throttle, *direction], vars=variables)
+        outputs = hy.cfunc([switching, throttle, *direction] + ([] if factor is None
+                                                                else [factor]),
+                           vars=variables)
         return Compiled(integrator, layout, {'outputs': outputs})
     return _timed(('constant_thrust_extremal', tolerance, throttle_form, regularised,
                    homotopy, perturbations, timed), build)
@@ -425,11 +524,13 @@ def constant_thrust_end(throttle_form, perturbations=(), timed=False):
     """
     Compiled (H, dH/d(x, m, lambda, l_m), dH/dK, dt/dK) of the blended Hamiltonian H(delta(S)).
 
-    Over the variables (x, m, lambda, l_m, K) and the parameters of
-    `constant_thrust_parameters`: the terminal conditions of free end points read it.
+    Over the variables (x, m, lambda, l_m, K) (clocked: (x, m, lambda, l_m, t, l_t, K)) and
+    the parameters of `constant_thrust_parameters`: the terminal conditions of free end
+    points read it.
     """
     def build():
-        system, _, _, _, K, _, hamiltonian = _constant_thrust_system(
+        system, _, _, _, K, _, hamiltonian, _ = _constant_thrust_system(
             throttle_form, True, 'hamiltonian', perturbations, timed)
-        return _end_function(hamiltonian, [v for v, _ in system][:14], K)
+        variables = [v for v, _ in system]
+        return _end_function(hamiltonian, variables[:14] + variables[15:], K)
     return _timed(('constant_thrust_end', throttle_form, perturbations, timed), build)

@@ -33,7 +33,8 @@ class Geometry:
 
     Also what every compiled system of the transfer needs to know about the force model:
     `perturbations` (the cache key of `forces.names`) and `force_values` (name -> value of
-    the perturbations' runtime parameters).
+    the perturbations' runtime parameters); `steady`, the key of the forces that do not
+    depend on time, those of the stages before the sky's (docs/method.md#time-as-a-state).
     """
 
     def __init__(self, spec, kf=None):
@@ -49,6 +50,7 @@ class Geometry:
                              / (2.0 * math.pi)) + 1000
         active = forces.active(spec)
         self.perturbations = forces.names(active)
+        self.steady = forces.names(forces.steady(active))
         self.force_values = dict(zip(forces.parameter_names(active),
                                      forces.parameter_values(active, spec)))
 
@@ -65,7 +67,7 @@ class PowerLimitedProblem:
         self.geometry = Geometry(spec)
         self.sigma = costate_scale(spec)
         self.compiled = integrators.power_limited_variational(
-            spec.solver['integrator_tolerance'], self.geometry.perturbations)
+            spec.solver['integrator_tolerance'], self.geometry.steady)
         self.pars = self.compiled.layout.par_values(
             {'sigma': self.sigma, **self.geometry.force_values})
         self.interrupt = integrators.NO_INTERRUPT
@@ -90,7 +92,7 @@ class PowerLimitedProblem:
         """Return the terminal elements y(z) alone (no variational equations: cheaper)."""
         g = self.geometry
         compiled = integrators.power_limited_extremal(self.spec.solver['integrator_tolerance'],
-                                                      g.perturbations)
+                                                      g.steady)
         state0 = compiled.layout.initial_state(
             initial_values(g, self.full_costates(z), t=0.0, J1=0.0))
         ta = reset(compiled.integrator, state0, g.k0, self.pars)
@@ -158,7 +160,8 @@ class PowerLimitedEnd:
     Shooting function of the power-limited problem with the spec's end conditions.
 
     The unknowns and the terminal residual are those of `end_conditions.EndConditions`: the
-    free costates, then K_f when the angular range is free and l_t when the time is fixed.
+    free costates, then K_f when the angular range is free and l_t when the time is fixed or
+    a force depends on time (then l_t(K0), the initial value of a state).
     """
 
     def __init__(self, spec):
@@ -171,6 +174,8 @@ class PowerLimitedEnd:
         self.compiled = integrators.power_limited_variational(
             spec.solver['integrator_tolerance'], self.geometry.perturbations, timed)
         self.end_function = integrators.power_limited_end(self.geometry.perturbations, timed)
+        self.gradient_names = (integrators.STATES + integrators.COSTATES
+                               + (integrators.CLOCK_STATES if self.conditions.clocked else ()))
         self.interrupt = integrators.NO_INTERRUPT
         self.last_steps = 0
         self.smooth_in_range = True  # the search over revolutions may walk it
@@ -190,12 +195,13 @@ class PowerLimitedEnd:
         pars = layout.par_values({'sigma': self.sigma, integrators.TIME_COSTATE: l_t,
                                   **g.force_values})
         state0 = layout.initial_state(initial_values(g, self.full_costates(costates), t=0.0,
-                                                     **initial))
+                                                     l_t=l_t, **initial))
         ta = reset(compiled.integrator, state0, g.k0, pars)
         outcome = ta.propagate_until(k_final, max_steps=g.max_steps_to(k_final),
                                      callback=self.interrupt)
         check_outcome(outcome, 'power-limited propagation')
-        values = self.end_function(np.append(ta.state[:12], k_final),
+        ends = ta.state[layout.index(self.gradient_names)]
+        values = self.end_function(np.append(ends, k_final),
                                    pars=integrators.function_pars(self.end_function, pars))
         return ta, outcome, k_final, values
 
@@ -205,11 +211,14 @@ class PowerLimitedEnd:
         ta, outcome, k_final, values = self._propagate(self.compiled, z)
         self.last_steps = outcome[3]
         final = ta.state[:len(layout.states)].copy()
-        gradient = values[1:13]
-        rates = np.concatenate([gradient[6:], -gradient[:6],
-                                [values[-1]] if self.conditions.timed else []])
+        gradient = values[1:1 + len(self.gradient_names)]
+        if self.conditions.clocked:  # (x, lambda, t, l_t): t' = dH/dl_t, l_t' = -dH/dt
+            rates = np.concatenate([gradient[6:12], -gradient[:6], [gradient[13], -gradient[12]]])
+        else:
+            rates = np.concatenate([gradient[6:], -gradient[:6],
+                                    [values[-1]] if self.conditions.timed else []])
         return end_conditions.EndState(layout, final, layout.sensitivities(ta.state), rates,
-                                       k_final, values)
+                                       k_final, values, self.gradient_names)
 
     def shoot(self, z):
         """Terminal residual R(z) and dR/dz of the end conditions."""
@@ -226,7 +235,7 @@ class PowerLimitedEnd:
                                                       self.conditions.timed)
         ta, _, k_final, values = self._propagate(compiled, z, J1=0.0)
         return end_conditions.EndState(compiled.layout, ta.state.copy(), None, None, k_final,
-                                       values)
+                                       values, self.gradient_names)
 
     def system(self, z_start, final=False):
         """Return the residual homotopy from z_start (final: Newton on R = 0 alone)."""
@@ -243,8 +252,12 @@ class PowerLimitedTrajectory(contract.Extremal):
         self.costates = np.asarray(costates, dtype=float)
         self.sigma = sigma
         self.power_w = spec.spacecraft.jet_power_w
+        # Without l_t, the extremal of the stages before the sky's (the steady forces).
+        self.perturbations = (self.geometry.perturbations if l_t is not None
+                              else self.geometry.steady)
+        self.clocked = integrators.clocked(self.perturbations)
         self.compiled = integrators.power_limited_extremal(spec.solver['integrator_tolerance'],
-                                                           self.geometry.perturbations,
+                                                           self.perturbations,
                                                            l_t is not None)
         self.pars = self.compiled.layout.par_values(
             {'sigma': sigma, integrators.TIME_COSTATE: l_t, **self.geometry.force_values})
@@ -255,7 +268,7 @@ class PowerLimitedTrajectory(contract.Extremal):
         """Integrate the extremal to the longitudes k: rows x, lambda, t [TU], J1 [DU^2/TU^3]."""
         g = self.geometry
         state0 = self.compiled.layout.initial_state(
-            initial_values(g, self.costates, t=0.0, J1=0.0))
+            initial_values(g, self.costates, t=0.0, J1=0.0, l_t=self.time_costate))
         ta = reset(self.compiled.integrator, state0, g.k0, self.pars)
         k = np.asarray(k, dtype=float)
         if k[0] != g.k0:  # propagate_grid starts at the integrator's current longitude
@@ -267,9 +280,19 @@ class PowerLimitedTrajectory(contract.Extremal):
 
     def _accelerations(self, k, states):
         control = self.compiled.functions['control']
-        return control(states[:, :12].T.copy(),
+        layout = self.compiled.layout
+        columns = list(range(12)) + ([layout.index('t')] if self.clocked else [])
+        return control(states[:, columns].T.copy(),
                        pars=integrators.function_pars(control, self.pars, len(k)),
                        time=np.asarray(k, dtype=float)).T
+
+    def shadow(self, k, states):
+        """Thrust factor nu (the shadow, 1 in sunlight) at longitudes k and their states."""
+        function = self.compiled.functions['shadow']
+        columns = list(range(6)) + [self.compiled.layout.index('t')]
+        return function(states[:, columns].T.copy(),
+                        pars=integrators.function_pars(function, self.pars, len(k)),
+                        time=np.asarray(k, dtype=float))[0]
 
     def peak_acceleration(self):
         """Largest thrust acceleration [DU/TU^2] along the transfer, on a 1-degree grid of K."""
@@ -292,13 +315,16 @@ class PowerLimitedTrajectory(contract.Extremal):
         accel = self._accelerations(k, states)
         magnitude = np.linalg.norm(accel, axis=1)
         peak = self.peak_acceleration()
-        return {
+        samples = {
             'k': np.asarray(k, dtype=float), 'mee_lk': states[:, :6], 'costates': states[:, 6:12],
             't': states[:, layout.index('t')], 'energy': states[:, layout.index('J1')],
             'accel': accel, 'mass': self.mass(states[:, layout.index('J1')]),
             'throttle': (np.minimum(magnitude / peak, 1.0) if peak > 0.0
                          else np.zeros_like(magnitude)),
         }
+        if 'shadow' in self.compiled.functions:
+            samples['shadow'] = self.shadow(k, states)
+        return samples
 
     def mass(self, energy):
         """Mass [m0] after spending the canonical energy cost J1, 1/m = 1/m0 + J1/P."""
@@ -362,7 +388,7 @@ class PowerLimited(contract.Problem):
 
     def solve(self, run, warm):
         """Solve the power-limited problem, then free its end when the spec says so."""
-        paper = self.spec.paper_end_conditions
+        paper = end_conditions.paper(self.spec)
         result, costates = self.solve_stage(run, warm, final=paper)
         k_final = l_t = None
         if result.converged and not paper:
@@ -371,7 +397,7 @@ class PowerLimited(contract.Problem):
                 run, PowerLimitedEnd, costates[free])
             costates = problem.full_costates(free_costates)
             _, k_final, l_t = problem.conditions.split(result.z)
-            l_t = l_t if problem.conditions.timed else None
+            l_t = l_t if problem.conditions.time_costate else None
         return run.solution(result.converged, result.status, run.message(result, self.name),
                             result.max_residual, result.tau, costates,
                             self.trajectory(costates, k_final, l_t))

@@ -11,6 +11,7 @@ radial one, yaw out of the plane (positive along the orbit normal).
 
 from dataclasses import dataclass
 
+import erfa
 import numpy as np
 
 from . import elements
@@ -24,6 +25,9 @@ COLUMNS = {
     'perigee_radius_m': 'm', 'apogee_radius_m': 'm',
 }
 """Scalar columns of a profile and their units."""
+SKY_COLUMNS = {'shadow': '1', 'epoch_utc_jd': 'day'}
+"""Scalar columns of a profile with a shadow (its factor nu, 1 in sunlight) or an epoch (the
+UTC of each sample as a Julian date, erfa's quasi-JD across a leap second)."""
 
 
 class Columns:
@@ -62,7 +66,21 @@ def steering_angles(accel_rtn):
     return pitch, yaw
 
 
-def build(units, k, k0, mee_lk, t, accel_rtn, mass, throttle):
+def utc_julian_dates(epoch_tdb_jd, time_s):
+    """
+    UTC Julian dates [days] of the times time_s [s, TDB] after the TDB epoch epoch_tdb_jd.
+
+    TDB -> TT (erfa.dtdb, geocentric), TT -> TAI (32.184 s), TAI -> UTC (erfa's leap seconds).
+    """
+    tdb2 = np.asarray(time_s, dtype=float) / 86400.0
+    tdb1 = np.full_like(tdb2, float(epoch_tdb_jd))
+    day_fraction = np.mod(tdb1 + tdb2 + 0.5, 1.0)
+    tt2 = tdb2 - erfa.dtdb(tdb1, tdb2, day_fraction, 0.0, 0.0, 0.0) / 86400.0
+    utc1, utc2 = erfa.taiutc(*erfa.tttai(tdb1, tt2))
+    return utc1 + utc2
+
+
+def build(units, k, k0, mee_lk, t, accel_rtn, mass, throttle, shadow=None, epoch_tdb_jd=None):
     """
     Profile from canonical arrays.
 
@@ -73,7 +91,8 @@ def build(units, k, k0, mee_lk, t, accel_rtn, mass, throttle):
     :param accel_rtn: (n, 3) thrust acceleration [DU/TU^2].
     :param mass: (n,) mass [m0].
     :param throttle: (n,) thrust level in [0, 1].
-
+    :param shadow: (n,) shadow factor in [0, 1] of a transfer with eclipses, else None.
+    :param epoch_tdb_jd: departure epoch [TDB Julian date] of a dated transfer, else None.
     """
     p, ex, ey, ix, iy, lk = mee_lk.T
     L = k + lk
@@ -91,4 +110,8 @@ def build(units, k, k0, mee_lk, t, accel_rtn, mass, throttle):
         'a_m': a * du, 'e': e, 'i_rad': i, 'raan_rad': raan, 'arg_perigee_rad': argp,
         'perigee_radius_m': a * (1.0 - e) * du, 'apogee_radius_m': a * (1.0 + e) * du,
     }
+    if shadow is not None:
+        columns['shadow'] = np.asarray(shadow, dtype=float)
+    if epoch_tdb_jd is not None:
+        columns['epoch_utc_jd'] = utc_julian_dates(epoch_tdb_jd, columns['time_s'])
     return Profile(columns, accel_si, positions.T * du, velocities.T * units.velocity_m_s)

@@ -42,13 +42,15 @@ class Solution:
         """
         Return the initial costates, then K_f [rad] (a free range) and l_t (a fixed time).
 
+        l_t is also l_t(K0) of a transfer under forces that depend on time.
+
         What `solver.solve(..., initial_costates=...)` needs to restart the same problem, or a
         neighbour of it, by Newton alone (a sweep's warm start).
         """
         extra = []
         if self.spec.angular_range == 'free':
             extra.append(self.trajectory.geometry.kf)
-        if self.spec.time_of_flight_days is not None:
+        if self.spec.time_of_flight_days is not None or self.trajectory.clocked:
             extra.append(self.trajectory.time_costate or 0.0)
         return np.concatenate([self.costates, extra])
 
@@ -131,6 +133,8 @@ class Solution:
             arcs = self.thrust_arcs(bounds)
             summary['thrust_arcs'] = arcs
             summary['thrust_arc_count'] = len(arcs)
+        if 'shadow' in fine.columns:
+            summary.update(eclipse_summary(fine))
         return summary
 
     def failed_summary(self):
@@ -187,3 +191,17 @@ class Solution:
                 'end_revolutions': float(at.revolutions[i + 1]),
             })
         return arcs
+
+
+def eclipse_summary(profile):
+    """
+    Count the shadow passages of a profile with a shadow factor (nu < 1/2 on its samples).
+
+    :return: dict of `eclipse_count` (passages through the shadow: the eclipse coasts) and
+        `time_in_shadow_days`, the integral of 1 - nu over the flight time [days].
+    """
+    dark = np.asarray(profile.shadow) < 0.5
+    starts = int(np.count_nonzero(dark[1:] & ~dark[:-1]) + int(dark[0]))
+    lost = 1.0 - np.asarray(profile.shadow)
+    seconds = float(np.sum(0.5 * (lost[1:] + lost[:-1]) * np.diff(profile.time_s)))
+    return {'eclipse_count': starts, 'time_in_shadow_days': seconds / 86400.0}

@@ -18,20 +18,28 @@ Schema (SI, km and degrees; every unit is in the key's name):
     target_orbit:  {perigee_altitude_km: 35793, apogee_altitude_km: 35793,
                     inclination_deg: 0, raan_deg: 0, arg_perigee_deg: 0}
     spacecraft: {mass_kg: 1000, thrust_n: 0.29, isp_s: 1800}   # power_w optional
+    epoch_utc: 2027-03-20T12:00:00   # departure epoch, ISO 8601 UTC (required by the sky)
+    third_body: {sun: false, moon: false}   # optional: the Sun's and the Moon's gravity
+    eclipses: none                # none | cylindrical | conical: no thrust in the shadow
     solver: {}                    # optional, see SOLVER_DEFAULTS
+
+The elements are referred to the mean equator and equinox of J2000 (EME2000); the dynamics
+run in TDB, the epoch is given in UTC and converted once (`epoch_tdb_jd`).
 
 An orbit may instead give `semi_major_axis_km` and `eccentricity`. Every error is a
 `SpecError` whose `field` is the dotted path of the offending key.
 """
 
 from dataclasses import dataclass, field, replace
+import datetime
 import math
 import re
 
+import erfa
 import numpy as np
 import yaml
 
-from . import elements, problems
+from . import elements, epochs, forces, problems, shadow, third_body
 from .limits import MAX_REVOLUTIONS, MIN_REVOLUTIONS
 from .units import CanonicalUnits, G0_M_S2
 
@@ -67,6 +75,7 @@ SOLVER_DEFAULTS = {
     'final_smoothing': 1e-8,
     'eps_s': 1e-10,
     'homotopy': 'hamiltonian',
+    'eclipse_smoothing': 0.62,
 }
 """Numerical settings (dimensionless, canonical units; time_budget_s in wall-clock seconds)."""
 
@@ -83,7 +92,14 @@ SOLVER_LIMITS = {
     'final_smoothing': (1e-12, 1.0),
     'eps_s': (1e-20, 1e-4),
     'homotopy': ('hamiltonian', 'petukhov_eq30'),
+    'eclipse_smoothing': (1e-3, 10.0),
 }
+for _model in (third_body.Sun, third_body.Moon, shadow.Cylindrical, shadow.Conical):
+    forces.register(_model)  # the forces third_body and eclipses switch on (forces.active)
+ECLIPSE_MODELS = ('none', 'cylindrical', 'conical')
+"""Values of `eclipses`: no shadow, the cylindrical or the conical shadow of the Earth."""
+THIRD_BODIES = ('sun', 'moon')
+"""Keys of `third_body`."""
 
 
 class SpecError(ValueError):
@@ -157,6 +173,19 @@ class TransferSpec:
     final_longitude: str = 'fixed'
     angular_range: str = 'fixed'
     time_of_flight_days: float = None
+    epoch_utc: str = None
+    third_body: tuple = ()
+    eclipses: str = 'none'
+
+    @property
+    def time_dependent(self):
+        """Tell whether a force of the spec depends on time (a third body or the shadow)."""
+        return bool(self.third_body) or self.eclipses != 'none'
+
+    @property
+    def epoch_tdb_jd(self):
+        """Return the departure epoch as a TDB Julian date [days], None without an epoch."""
+        return None if self.epoch_utc is None else epoch_tdb_jd(self.epoch_utc)
 
     @property
     def units(self):
@@ -196,6 +225,13 @@ class TransferSpec:
         craft = {k: v for k, v in vars(self.spacecraft).items() if v is not None}
         timed = ({} if self.time_of_flight_days is None
                  else {'time_of_flight_days': self.time_of_flight_days})
+        sky = {}
+        if self.epoch_utc is not None:
+            sky['epoch_utc'] = self.epoch_utc
+        if self.third_body:
+            sky['third_body'] = {body: body in self.third_body for body in THIRD_BODIES}
+        if self.eclipses != 'none':
+            sky['eclipses'] = self.eclipses
         return {'name': self.name, 'problem': self.problem, 'revolutions': self.revolutions,
                 'final_longitude': self.final_longitude, 'angular_range': self.angular_range,
                 **timed,
@@ -203,7 +239,7 @@ class TransferSpec:
                                  'j2': self.j2, 'j2_radius_km': self.j2_radius_km},
                 'initial_orbit': orbit(self.initial_orbit, True),
                 'target_orbit': orbit(self.target_orbit, False),
-                'spacecraft': craft, 'solver': dict(self.solver)}
+                'spacecraft': craft, **sky, 'solver': dict(self.solver)}
 
 
 def _number(value, name, low=None, high=None, low_open=False, high_open=False):
@@ -328,7 +364,66 @@ def _solver_settings(data, name):
 
 TOP_KEYS = ('name', 'problem', 'revolutions', 'final_longitude', 'angular_range',
             'time_of_flight_days', 'central_body', 'initial_orbit', 'target_orbit', 'spacecraft',
-            'solver')
+            'epoch_utc', 'third_body', 'eclipses', 'solver')
+
+
+def epoch_tdb_jd(epoch_utc):
+    """Return the TDB Julian date [days] of an ISO 8601 UTC epoch (`epochs.parse_utc`)."""
+    return epochs.parse_utc(epoch_utc).tdb
+
+
+def epoch_tt(epoch_utc):
+    """Return the TT date and time (datetime, microseconds) of an ISO 8601 UTC epoch."""
+    year, month, day, (hour, minute, second, fraction) = erfa.d2dtf(
+        'TT', 6, *epochs.parse_utc(epoch_utc).tt_jd)
+    return datetime.datetime(int(year), int(month), int(day), int(hour), int(minute),
+                             int(second), int(fraction))
+
+
+def _epoch(value, days):
+    """
+    Validate epoch_utc (ISO 8601 UTC text, or the datetime YAML reads from it): its text.
+
+    The epoch and, with a fixed flight time `days`, the arrival must lie in the range of the
+    ephemerides (`epochs.EPOCH_RANGE_UTC`).
+    """
+    if isinstance(value, datetime.datetime) and value.utcoffset() in (None, datetime.timedelta(0)):
+        value = value.replace(tzinfo=None).isoformat()
+    elif isinstance(value, datetime.date) and not isinstance(value, datetime.datetime):
+        value = value.isoformat()
+    if not isinstance(value, str):
+        raise SpecError('epoch_utc', f'must be an ISO 8601 UTC date and time such as '
+                        f'2027-03-20T12:00:00, got {value!r}')
+    try:
+        epoch = epochs.parse_utc(value)
+        if days is not None:
+            epochs.check_span(epoch, days * 86400.0)
+    except ValueError as error:
+        raise SpecError('epoch_utc', str(error)) from None
+    return value.strip()
+
+
+def _sky(data, days):
+    """Validate epoch_utc, third_body and eclipses: (epoch text or None, bodies, model)."""
+    bodies = data.get('third_body')
+    bodies = _section({} if bodies is None else bodies, 'third_body', THIRD_BODIES)
+    for body, on in bodies.items():
+        if not isinstance(on, bool):
+            raise SpecError(f'third_body.{body}', f'must be true or false, got {on!r}')
+    bodies = tuple(body for body in THIRD_BODIES if bodies.get(body, False))
+    eclipses = data.get('eclipses', 'none')
+    if eclipses not in ECLIPSE_MODELS:
+        raise SpecError('eclipses', f'must be one of {", ".join(ECLIPSE_MODELS)}, '
+                        f'got {eclipses!r}')
+    epoch = data.get('epoch_utc')
+    if epoch is None:
+        if bodies or eclipses != 'none':
+            raise SpecError('epoch_utc', 'is required with third_body or eclipses (the Sun '
+                            'and the Moon move: the forces depend on the date)')
+        return None, bodies, eclipses
+    return _epoch(epoch, days), bodies, eclipses
+
+
 END_CHOICES = ('fixed', 'free')
 """Values of final_longitude and angular_range."""
 
@@ -390,8 +485,10 @@ def parse(data):
     if data.get('revolutions') is not None or not angular_range == 'free' == final_longitude:
         revolutions = _number(_require(data, 'revolutions', ''), 'revolutions', MIN_REVOLUTIONS,
                               MAX_REVOLUTIONS)
+    epoch, bodies, eclipses = _sky(data, days)
     return TransferSpec(name, problem, revolutions, mu, radius, initial, target, spacecraft,
-                        solver, j2, j2_radius, final_longitude, angular_range, days)
+                        solver, j2, j2_radius, final_longitude, angular_range, days, epoch,
+                        bodies, eclipses)
 
 
 def set_path(data, dotted_key, value):

@@ -39,7 +39,7 @@ import yaml
 
 from . import atomic, ccsds, dynamics, file_names, spec as spec_module
 from .file_names import COSTATES_FILE, PROFILE_FILE, SPEC_FILE, SUMMARY_FILE, SWITCHING_FILE
-from .profile import Columns
+from .profile import Columns, SKY_COLUMNS
 
 FORMAT = 'lowthrust-solution'
 """Name of the solution-directory format, written into costates.json."""
@@ -68,6 +68,9 @@ SWITCHING_UNITS = {'s_canonical': '1', 'k_rad': 'rad', 'revolutions': '1',
                    SWITCHING_COLUMN: 'TU/DU', 'throttle': '1'}
 """Columns of switching.csv: s, the regularised variable of the solver (dK/ds =
 sqrt(S^2 + eps_S), s = 0 at departure), K, revolutions, S and the throttle."""
+SKY_UNITS = SKY_COLUMNS
+"""Extra profile.csv columns of a transfer with eclipses (`shadow`, the factor nu of the
+thrust, 1 in sunlight) or an epoch (`epoch_utc_jd`, the UTC of each sample, Julian date)."""
 COSTATE_NAMES = dynamics.COSTATE_NAMES + ('l_m',)
 """Names of the canonical costates, in the order of `Solution.costates`."""
 
@@ -238,6 +241,9 @@ def profile_columns(solution, step_deg=PROFILE_STEP_DEG):
     }
     if 'switching' in samples:  # an extremal with a switching function (constant thrust)
         columns[SWITCHING_COLUMN] = samples['switching']
+    for name in SKY_UNITS:  # the shadow factor, the UTC epoch: of transfers that have them
+        if name in history.columns:
+            columns[name] = history.columns[name]
     return columns
 
 
@@ -369,6 +375,13 @@ def save(solution, directory, summary=None, step_deg=PROFILE_STEP_DEG,
     return directory
 
 
+def departure_epoch(spec, epoch):
+    """Return the CCSDS departure epoch [TT]: the spec's epoch_utc unless another is given."""
+    if epoch is ccsds.DEFAULT_EPOCH and spec.epoch_utc is not None:
+        return spec_module.epoch_tt(spec.epoch_utc)
+    return epoch
+
+
 def solution_texts(solution, summary=None, step_deg=PROFILE_STEP_DEG,
                    epoch=ccsds.DEFAULT_EPOCH):
     """Return [(file name, text)] of a solution directory in the order of SOLUTION_FILES."""
@@ -378,7 +391,8 @@ def solution_texts(solution, summary=None, step_deg=PROFILE_STEP_DEG,
         SPEC_FILE: yaml.safe_dump(json_ready(solution.spec.as_dict()), sort_keys=False),
         SUMMARY_FILE: json.dumps(summary, indent=1, allow_nan=False) + '\n',
         PROFILE_FILE: format_csv(profile),
-        **dict(ccsds.message_texts(solution.spec, summary, profile, epoch)),
+        **dict(ccsds.message_texts(solution.spec, summary, profile,
+                                   departure_epoch(solution.spec, epoch))),
         COSTATES_FILE: json.dumps(json_ready(restart_record(solution)), indent=1,
                                   allow_nan=False) + '\n',
     }
@@ -432,6 +446,9 @@ def load(directory):
     profile = read_csv(directory / PROFILE_FILE, PROFILE_UNITS)
     if SWITCHING_COLUMN in profile:
         profile.units[SWITCHING_COLUMN] = SWITCHING_UNITS[SWITCHING_COLUMN]
+    for name in SKY_UNITS:
+        if name in profile:
+            profile.units[name] = SKY_UNITS[name]
     switching = None
     if (directory / SWITCHING_FILE).is_file():
         switching = read_csv(directory / SWITCHING_FILE, SWITCHING_UNITS)
@@ -448,7 +465,8 @@ def export_messages(saved, epoch=ccsds.DEFAULT_EPOCH):
     :return: the paths written.
     """
     paths = []
-    for name, text in ccsds.message_texts(saved.spec, saved.summary, saved.profile, epoch):
+    for name, text in ccsds.message_texts(saved.spec, saved.summary, saved.profile,
+                                          departure_epoch(saved.spec, epoch)):
         atomic.write_atomic(saved.directory / name, text)
         paths.append(saved.directory / name)
     return paths

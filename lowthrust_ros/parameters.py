@@ -96,6 +96,8 @@ _SOLVER_DESCRIPTIONS = {
                  'stage [1]',
     'final_smoothing': 'smoothing width reached in the last constant-thrust stage [1]',
     'eps_s': 'regularisation of the switching function near zero [canonical units]',
+    'eclipse_smoothing': 'half-width of the shadow edge reached in the last eclipse stage '
+                         '[apparent solar radii]',
 }
 
 
@@ -121,6 +123,12 @@ def _transfer_parameters():
                       (0.0, core_spec.J2_LIMIT)),
         ParameterSpec('central_body.j2_radius_km', float,
                       'reference radius of J2 [km], > 0 (the Earth 6378.137)'),
+        ParameterSpec('epoch_utc', str, 'departure epoch, ISO 8601 UTC (2027-03-20T12:00:00); '
+                      'required by third_body and eclipses (frame EME2000, dynamics in TDB)'),
+        ParameterSpec('third_body.sun', bool, "the Sun's gravity (third body), default false"),
+        ParameterSpec('third_body.moon', bool, "the Moon's gravity (third body), default false"),
+        ParameterSpec('eclipses', str, "the Earth's shadow cuts the thrust: none, cylindrical or "
+                      'conical', core_spec.ECLIPSE_MODELS),
     ]
     for orbit, with_longitude in (('initial_orbit', True), ('target_orbit', False)):
         which = 'departure' if with_longitude else 'target'

@@ -1,0 +1,89 @@
+"""
+Cost of one propagation under the sky (the Sun, the Moon, the shadow) against J2 alone.
+
+Run from the repository root:
+
+    .venv/bin/python bench/sky_cost.py                      # case C, J2 vs J2 + Sun + Moon +
+                                                            # conical shadow at 2027-03-20
+    .venv/bin/python bench/sky_cost.py --case seed_ot_10rev.yaml --sky third_body.sun=true
+
+The case is solved once with J2 only (its fuel-optimal solution); then the shooting function
+of the end conditions' stage (`constant_thrust.ConstantThrustEnd`, the one that carries the
+sky) is built for the spec with J2 only and for the spec with J2 and the sky, and one
+propagation of each (with variational equations: `end_state`; without: `terminal_state`)
+from that solution is timed, fastest of REPEAT interleaved runs. Printed: the compile time
+of each system, the integrator steps, the wall time per propagation and the ratio
+sky / J2, with the load average (the machine is shared: only the same-run ratio means
+something).
+"""
+
+import argparse
+import os
+import pathlib
+import sys
+import time
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+import lowthrust_core as lc  # noqa: E402 - the repository root is put on the path first
+from lowthrust_core import constant_thrust, integrators  # noqa: E402
+from lowthrust_core.power_limited import costate_scale  # noqa: E402
+
+TRANSFERS = ROOT / 'config' / 'transfers'
+EARTH_J2 = 'central_body.j2=1.08262668e-3'
+SKY = ('epoch_utc=2027-03-20T12:00:00', 'third_body.sun=true', 'third_body.moon=true',
+       'eclipses=conical')
+"""The sky of the default run."""
+REPEAT = 3
+"""Interleaved repetitions of each propagation; the fastest is kept."""
+
+
+def shooting(spec, costates):
+    """Return the end conditions' shooting function of a spec, its start and compile time."""
+    before = sum(integrators.COMPILE_SECONDS.values())
+    shoot = constant_thrust.FuelOptimal(spec).end_shooting(spec)
+    z = shoot.conditions.join(costates[shoot.free], shoot.geometry.kf, 0.0)
+    shoot.terminal_state(z)  # compiles the extremal too
+    return shoot, z, sum(integrators.COMPILE_SECONDS.values()) - before
+
+
+def timed(call):
+    """Return the wall time [s] of call(), and its result."""
+    started = time.perf_counter()
+    result = call()
+    return time.perf_counter() - started, result
+
+
+def main():
+    """Solve the case with J2, then time the propagations with and without the sky."""
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--case', default='seed_ot_20rev.yaml')
+    parser.add_argument('--sky', action='append', default=None, metavar='KEY=VALUE')
+    args = parser.parse_args()
+    base = lc.load(TRANSFERS / args.case, [EARTH_J2])
+    sky = lc.load(TRANSFERS / args.case, [EARTH_J2, *(args.sky or SKY)])
+    solution = lc.solve(base, certify=False)
+    print(f'{args.case} with J2: converged {solution.converged}, '
+          f'{solution.summary()["final_mass_kg"]:.4f} kg; sigma {costate_scale(base):.6g}')
+    systems = {}
+    for label, spec in (('j2', base), ('sky', sky)):
+        systems[label] = shooting(spec, solution.costates)
+        print(f'{label}: compile {systems[label][2]:.1f} s')
+    best = {}
+    for _ in range(REPEAT):
+        for label, (shoot, z, _) in systems.items():
+            for kind in ('end_state', 'terminal_state'):
+                seconds, _ = timed(lambda: getattr(shoot, kind)(z))
+                steps = shoot.last_steps
+                key = (label, kind)
+                best[key] = min(best.get(key, (float('inf'), 0)), (seconds, steps))
+    print(f'load average {os.getloadavg()[0]:.2f}')
+    for kind in ('end_state', 'terminal_state'):
+        j2, with_sky = best[('j2', kind)], best[('sky', kind)]
+        print(f'{kind}: j2 {j2[0]:.3f} s, sky {with_sky[0]:.3f} s (variational steps '
+              f'{j2[1]} / {with_sky[1]}), ratio {with_sky[0] / j2[0]:.2f}')
+
+
+if __name__ == '__main__':
+    main()

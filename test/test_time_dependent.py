@@ -1,0 +1,429 @@
+"""
+Time as a state: the seam that lets forces depending on time into the K formulation.
+
+The forces here are written for the test (docs/method.md#time-as-a-state): a constant
+acceleration whose inertial direction turns uniformly with the time, and a cylindrical shadow
+behind the Earth away from a Sun that turns in the equator once a year, each with an
+independent inertial (hard) formula.
+
+- The RTN expression of the turning push against its inertial formula at random states and
+  times; its drift term against the definition.
+- The time costate's equation of the compiled systems against central differences of the
+  Hamiltonian in t; t' against dt/dK.
+- A list of time-independent forces compiles the equations of before: the same states,
+  parameters and expressions as the Hamiltonian written from `dynamics` alone.
+- A power-limited transfer under the push with a free flight time: converged with
+  l_t(K_f) = 0, certified by the Cartesian flight with the inertial formula in time, and no
+  fixed flight time nearby costs less (the transversality condition is the optimum).
+- A power-limited transfer through the shadow: the shadow brought in and sharpened stage by
+  stage, eclipses counted, the energy cost above the one in sunlight.
+- The new keys of the spec: epoch (ISO 8601 UTC to TDB), third_body, eclipses, refused
+  naming the field.
+"""
+
+import math
+
+import heyoka as hy
+import lowthrust_core as lc
+from lowthrust_core import certificate, dynamics, elements, forces, integrators, problems
+from lowthrust_core import spec as spec_module
+from lowthrust_core.constant_thrust import ConstantThrustEnd, final_path
+from lowthrust_core.power_limited import costate_scale, PowerLimitedEnd
+import numpy as np
+from numpy.testing import assert_allclose
+import pytest
+from test_dynamics import random_states
+from test_end_conditions import differences, LAMBDA0, SEED_C, spec_of
+
+SEED_A = 'config/transfers/seed_om_20rev.yaml'
+PUSH = 2e-4
+"""Size of the turning push [DU/TU^2] (4.5e-5 m/s^2, about a tenth of the seed's thrust)."""
+RATE = 0.3
+"""Turning rate of the push's direction [rad/TU] (a turn in about 3 days)."""
+
+
+class TurningPush:
+    """A constant acceleration in the equatorial plane turning at RATE: (cos wt, sin wt, 0)."""
+
+    name = 'test_turning_push'
+    kind = 'acceleration'
+    time_dependent = True
+    parameters = ('push_accel', 'push_rate')
+
+    @staticmethod
+    def values(spec):
+        """(size [DU/TU^2], rate [rad/TU])."""
+        return (PUSH, RATE)
+
+    @staticmethod
+    def rtn(x, K, parameters, t):
+        """RTN components: the inertial direction projected on the RTN basis of `dynamics`."""
+        size, rate = parameters
+        direction = (hy.cos(rate * t), hy.sin(rate * t), 0.0)
+        return tuple(size * sum(a * b for a, b in zip(direction, axis))
+                     for axis in dynamics.rtn_basis(x, K))
+
+    @staticmethod
+    def drift(x, K, primer, parameters, t):
+        """Return (p^2/q^3) A.a, the definition (`dynamics.drift_hamiltonian`)."""
+        _, q, _, _ = dynamics.orbit_auxiliaries(x, K)
+        accel = TurningPush.rtn(x, K, parameters, t)
+        return x[0] ** 2 / q ** 3 * sum(a * b for a, b in zip(primer, accel))
+
+    @staticmethod
+    def inertial(r, values, t):
+        """Inertial acceleration at t [TU]: independent of r."""
+        size, rate = values
+        return size * np.array([math.cos(rate * t), math.sin(rate * t), 0.0])
+
+
+forces.register(TurningPush)
+
+EARTH_RADIUS = 6371.0 / 42164.0
+"""Radius of the Earth's shadow cylinder [DU]."""
+SUN_RATE = 2.0 * math.pi / 2301.5
+"""The Sun's turning rate in the equator [rad/TU]: once a year (2301.5 TU)."""
+
+
+class TurningShadow:
+    """The cylindrical shadow of a Sun at (cos wt, sin wt, 0), smoothed by tanh of eps [DU]."""
+
+    name = 'test_turning_shadow'
+    kind = 'thrust_factor'
+    time_dependent = True
+    parameters = ('test_shadow_smoothing',)
+
+    @staticmethod
+    def values(spec):
+        """(smoothing [DU],): solver.eclipse_smoothing in units of 0.01 DU (420 km)."""
+        return (0.01 * spec.solver['eclipse_smoothing'],)
+
+    @staticmethod
+    def factor(x, K, parameters, t):
+        """Return 1 - behind x inside, each a tanh step of width eps [DU]."""
+        (eps,) = parameters
+        r = dynamics.position(x, K)
+        sun = (hy.cos(SUN_RATE * t), hy.sin(SUN_RATE * t), 0.0)
+        along = sum(a * b for a, b in zip(r, sun))
+        off = hy.sqrt(sum(a * a for a in r) - along ** 2)
+        behind = 0.5 * (1.0 + hy.tanh(-along / eps))
+        inside = 0.5 * (1.0 + hy.tanh((EARTH_RADIUS - off) / eps))
+        return 1.0 - behind * inside
+
+    @staticmethod
+    def hard(r, values, t):
+        """Return 0 behind the Earth inside the cylinder, else 1."""
+        sun = np.array([math.cos(SUN_RATE * t), math.sin(SUN_RATE * t), 0.0])
+        along = r @ sun
+        return 0.0 if along < 0.0 and r @ r - along ** 2 < EARTH_RADIUS ** 2 else 1.0
+
+
+forces.register(TurningShadow)
+
+
+ACTIVE = forces.active
+"""The forces of a spec, before any test adds its own."""
+
+
+def with_push(monkeypatch):
+    """Make every spec fly under the turning push besides its own forces."""
+    monkeypatch.setattr(forces, 'active', lambda spec: ACTIVE(spec) + (TurningPush,))
+
+
+# ---- the RTN expression against the inertial formula --------------------------------------
+
+@pytest.fixture(scope='module')
+def push_function():
+    """Compiled (a_r, a_t, a_n, drift, definition) of the push over (x, lambda, t)."""
+    x, lam = dynamics.state_variables()
+    t = hy.make_vars('t')
+    accel = TurningPush.rtn(x, hy.time, (hy.par[0], hy.par[1]), t)
+    primer, _ = dynamics.primer_vector(x, lam, hy.time)
+    outputs = [*accel, TurningPush.drift(x, hy.time, primer, (hy.par[0], hy.par[1]), t),
+               dynamics.drift_hamiltonian(x, lam, hy.time, accel)]
+    return hy.cfunc(outputs, vars=list(x) + list(lam) + [t])
+
+
+def test_rtn_basis_carries_the_inertial_push_into_rtn(push_function):
+    x, lam, k, _ = random_states(40)
+    times = np.linspace(0.0, 40.0, len(k))
+    for n in range(len(k)):
+        got = push_function(np.concatenate([x[n], lam[n], [times[n]]]), pars=[PUSH, RATE],
+                            time=k[n])
+        mee = np.array([*x[n, :5], k[n] + x[n, 5]])
+        r, v = elements.mee_to_cartesian(mee, 1.0)
+        expected = elements.rtn_basis(r, v) @ TurningPush.inertial(r, (PUSH, RATE), times[n])
+        assert_allclose(got[:3], expected, rtol=0, atol=1e-12 * PUSH)
+        assert_allclose(got[3], got[4], rtol=1e-13, atol=0)
+
+
+def test_position_expression_is_the_cartesian_position():
+    x, _, k, _ = random_states(20)
+    xs = dynamics.state_variables()[0]
+    function = hy.cfunc(list(dynamics.position(xs, hy.time)), vars=list(xs))
+    for n in range(len(k)):
+        r, _ = elements.mee_to_cartesian(np.array([*x[n, :5], k[n] + x[n, 5]]), 1.0)
+        assert_allclose(function(x[n], time=k[n]), r, rtol=0, atol=1e-14 * np.linalg.norm(r))
+
+
+# ---- the time costate's equation ----------------------------------------------------------
+
+KEY = ('j2', TurningPush.name)
+"""A clocked force list: J2 (steady) and the push (time-dependent)."""
+SHADOWED = KEY + (TurningShadow.name,)
+"""The same with the shadow."""
+
+
+def _power_limited_functions(key):
+    x, lam, par, parameters, system, clock = integrators._power_limited_system(key, False)
+    hamiltonian, _ = integrators.power_limited_hamiltonian(x, lam, hy.time, key, False, clock)
+    variables = list(x) + list(lam) + list(clock)
+    assert [v for v, _ in system] == variables
+    return (hy.cfunc([hamiltonian], vars=variables),
+            hy.cfunc([rhs for _, rhs in system], vars=variables), parameters)
+
+
+def _constant_thrust_functions(key):
+    system, _, _, _, _, _, hamiltonian, _ = integrators._constant_thrust_system(
+        'atan', False, 'hamiltonian', key)
+    variables = [v for v, _ in system]
+    assert [str(v) for v in variables[-2:]] == ['t', 'l_t']
+    return (hy.cfunc([hamiltonian], vars=variables),
+            hy.cfunc([rhs for _, rhs in system], vars=variables),
+            integrators.constant_thrust_parameters(key))
+
+
+@pytest.mark.parametrize('key', [KEY, SHADOWED], ids=['push', 'push_and_shadow'])
+@pytest.mark.parametrize('build', [_power_limited_functions, _constant_thrust_functions],
+                         ids=['power_limited', 'constant_thrust'])
+def test_time_costate_rate_is_minus_the_time_derivative_of_the_hamiltonian(build, key):
+    """l_t' = -dH/dt (central differences, H with the throttle delta(S): S has no t)."""
+    h_function, rhs_function, parameters = build(key)
+    values = {'sigma': 1.3, 'j2_r2': 1e-3, 'push_accel': PUSH, 'push_rate': RATE,
+              'test_shadow_smoothing': 0.05,
+              'tau': 0.6, 'thrust': 2e-3, 'exhaust_velocity': 2.0, 'w0': 0.0, 'w1': 1.0,
+              'eps0': 0.3, 'eps1': -0.2, 'eps_s0': 0.0, 'eps_s1': 0.0, 'k_final': 0.0}
+    pars = np.array([values[name] for name in parameters])
+    x, lam, k, _ = random_states(12)
+    step = 1e-3
+    for n in range(len(k)):
+        body = ([x[n], lam[n]] if 'tau' not in parameters
+                else [x[n], [0.9], lam[n], [-0.2]])
+        state = np.concatenate(body + [[5.0 + n, 0.3]])  # t, l_t
+        rates = rhs_function(state, pars=pars, time=k[n])
+
+        def hamiltonian(t):
+            shifted = state.copy()
+            shifted[-2] = t
+            return h_function(shifted, pars=pars, time=k[n])[0]
+        central = (hamiltonian(state[-2] + step) - hamiltonian(state[-2] - step)) / (2 * step)
+        assert abs(central) > 1e-8  # the Hamiltonian does depend on t here
+        assert_allclose(rates[-1], -central, rtol=1e-6)
+        p, ex, ey, _, _, lk = x[n]
+        lon = k[n] + lk
+        assert_allclose(rates[-2], p ** 1.5 / (1 + ex * np.cos(lon) + ey * np.sin(lon)) ** 2,
+                        rtol=1e-13)
+
+
+# ---- nothing changes when nothing depends on time -----------------------------------------
+
+@pytest.mark.parametrize('key', [(), ('j2',)])
+@pytest.mark.parametrize('timed', [False, True])
+def test_time_independent_forces_compile_the_equations_of_before(key, timed):
+    """The systems of a steady force list are those of the Hamiltonian written here."""
+    assert not integrators.clocked(key)
+    x, lam = dynamics.state_variables()
+    names = ('sigma',) + (('l_t',) if timed else ()) + (('j2_r2',) if key else ())
+    par = {name: hy.par[i] for i, name in enumerate(names)}
+    reference = dynamics.power_limited_hamiltonian(x, lam, hy.time, par['sigma'])
+    if key:
+        reference = reference + forces.J2.drift(
+            x, hy.time, dynamics.primer_vector(x, lam, hy.time)[0], (par['j2_r2'],))
+    if timed:
+        reference = reference + par['l_t'] * dynamics.time_rate(x, hy.time)
+    _, _, _, parameters, system, clock = integrators._power_limited_system(key, timed)
+    assert clock is None and parameters == names
+    assert system == dynamics.canonical_equations(reference, x, lam)
+    layout = integrators.power_limited_variational(1e-12, key, timed).layout
+    time_state = ('t',) if timed else ()
+    assert layout.states == integrators.STATES + integrators.COSTATES + time_state
+    ct_names = integrators.CT_PARAMETERS + names[1:]
+    assert integrators.constant_thrust_parameters(key, timed) == ct_names
+    ct_layout = integrators.constant_thrust_layout(True, key, timed=timed)
+    assert ct_layout.states[-1] == ('t' if timed else 'K')
+    system, _, _, _, _, _, _, factor = integrators._constant_thrust_system(
+        'atan', True, 'hamiltonian', key, timed)
+    assert factor is None and len(system) == 15
+    assert not {'l_t'} & {str(v) for v, _ in system}
+
+
+# ---- the shooting Jacobians of a clocked system -------------------------------------------
+
+def _both(monkeypatch):
+    monkeypatch.setattr(forces, 'active',
+                        lambda spec: ACTIVE(spec) + (TurningPush, TurningShadow))
+
+
+@pytest.mark.parametrize('keys', [
+    {},
+    {'angular_range': 'free', 'time_of_flight_days': 3.0},
+    {'angular_range': 'free', 'final_longitude': 'free', 'time_of_flight_days': 3.0},
+])
+def test_clocked_power_limited_jacobian_matches_central_differences(keys, monkeypatch):
+    """The l_t(K0) column and the l_t(K_f) = 0 or t(K_f) = T row, with the shadow on."""
+    _both(monkeypatch)
+    spec = spec_of(SEED_A, revolutions=1.5, solver={'eclipse_smoothing': 2.0}, **keys)
+    problem = PowerLimitedEnd(spec)
+    assert problem.conditions.unknowns[-1] == 'l_t'
+    assert problem.conditions.rows[-1] == ('t' if keys else 'l_t')
+    z = problem.conditions.join(LAMBDA0, problem.geometry.kf + 0.02, 0.01)
+    value, jacobian = problem.shoot(z)
+    expected = differences(problem.shoot, z)
+    assert np.max(np.abs(expected[:, -1])) > 1e-3  # l_t(K0) moves the end
+    assert_allclose(jacobian, expected, rtol=2e-6, atol=2e-8 * np.max(np.abs(expected)))
+
+
+@pytest.mark.slow  # compiles the clocked constant-thrust systems with the shadow
+@pytest.mark.parametrize('keys', [{}, {'angular_range': 'free', 'time_of_flight_days': 3.0}])
+def test_clocked_fuel_optimal_jacobian_matches_central_differences(keys, monkeypatch):
+    """In s with the moving end point, the clock after K among the states."""
+    _both(monkeypatch)
+    spec = spec_of(SEED_C, revolutions=1.5, solver={'eclipse_smoothing': 2.0}, **keys)
+    kind = problems.get('fuel_optimal')(spec)
+    problem = ConstantThrustEnd(spec, costate_scale(spec), kind.throttle_form(),
+                                kind.regularised, final_path(kind.stages()[0][1]))
+    costates = np.array([0.14, 0.13, 0.002, -0.17, -0.003, -0.03, -0.13])
+    z = problem.conditions.join(costates, problem.geometry.kf + 0.02, 0.01)
+    value, jacobian = problem.shoot(z)
+    expected = differences(problem.shoot, z)
+    assert np.max(np.abs(expected[:, -1])) > 1e-3
+    assert_allclose(jacobian, expected, rtol=2e-5, atol=2e-7 * np.max(np.abs(expected)))
+
+
+# ---- a transfer under the push: free time, l_t(K_f) = 0 -----------------------------------
+
+@pytest.fixture(scope='module')
+def pushed():
+    """Power-limited 3-revolution transfer of case A under the push, free flight time."""
+    patch = pytest.MonkeyPatch()
+    with_push(patch)
+    spec = lc.load(SEED_A, ['revolutions=3'])
+    solution = lc.solve(spec)
+    yield spec, solution, patch
+    patch.undo()
+
+
+@pytest.mark.slow
+def test_free_time_transfer_under_a_turning_push_is_certified(pushed):
+    spec, solution, _ = pushed
+    assert solution.converged, solution.message
+    trajectory = solution.trajectory
+    assert trajectory.clocked and trajectory.time_costate is not None
+    end = trajectory.sample([trajectory.geometry.k0, trajectory.geometry.kf])
+    final = trajectory.states([trajectory.geometry.k0, trajectory.geometry.kf])[-1]
+    assert abs(final[trajectory.compiled.layout.index('l_t')]) < 1e-9  # transversality
+    assert end['t'][-1] > 0.0
+    cert = certificate.certify_solution(solution)
+    assert cert.max_element_error < 1e-6
+    # The push is not small: without it the same certificate misses by far more.
+    control = trajectory.control_history(certificate.SAMPLES_PER_REVOLUTION)
+    g = trajectory.geometry
+    initial = np.concatenate([g.x0[:5], [g.k0]])
+    without = certificate.certify_control(control, spec.units, initial, g.xf[:5],
+                                          g.arrival_longitude,
+                                          perturbations=certificate.spec_perturbations(spec)[:0])
+    assert without.max_element_error > 1e3 * cert.max_element_error
+
+
+@pytest.mark.slow
+def test_no_fixed_flight_time_nearby_costs_less_than_the_free_one(pushed):
+    """l_t(K_f) = 0 is the optimum over the flight time: J1(T* (1 +- 1%)) > J1(T*)."""
+    spec, solution, _ = pushed
+    assert solution.converged
+    days = solution.summary()['time_of_flight_days']
+    energy = solution.summary()['energy_cost_m2_s3']
+    costs = []
+    for factor in (0.99, 1.01):
+        fixed = lc.parse({**spec.as_dict(), 'time_of_flight_days': days * factor})
+        other = lc.solve(fixed)
+        assert other.converged, other.message
+        costs.append(other.summary()['energy_cost_m2_s3'])
+    assert min(costs) > energy
+
+
+# ---- the spec keys ------------------------------------------------------------------------
+
+def base_dict(**keys):
+    data = lc.load(SEED_A).as_dict()
+    data.update(keys)
+    return data
+
+
+def test_epoch_is_converted_to_tdb_once():
+    """The J2000 epoch, 2000-01-01T12:00:00 TT, is 11:58:55.816 UTC; |TDB - TT| < 1.7 ms."""
+    jd = spec_module.epoch_tdb_jd('2000-01-01T11:58:55.816')
+    assert abs(jd - 2451545.0) * 86400.0 < 2e-3
+
+
+def test_sky_keys_round_trip_and_default_off():
+    spec = lc.parse(base_dict(epoch_utc='2027-03-20T12:00:00', third_body={'sun': True},
+                              eclipses='conical'))
+    assert spec.third_body == ('sun',) and spec.eclipses == 'conical' and spec.time_dependent
+    assert lc.parse(spec.as_dict()) == spec
+    plain = lc.load(SEED_A)
+    assert not plain.time_dependent and plain.epoch_utc is None
+    assert plain.solver['eclipse_smoothing'] == spec_module.SOLVER_DEFAULTS['eclipse_smoothing']
+    dated = lc.load(SEED_A, ['epoch_utc=2027-06-21T12:00:00'])  # YAML reads a datetime
+    assert dated.epoch_utc == '2027-06-21T12:00:00'
+
+
+@pytest.mark.parametrize('keys, field', [
+    ({'third_body': {'sun': True}}, 'epoch_utc'),
+    ({'eclipses': 'conical'}, 'epoch_utc'),
+    ({'epoch_utc': '2027-13-40T12:00:00'}, 'epoch_utc'),
+    ({'epoch_utc': 'tomorrow'}, 'epoch_utc'),
+    ({'epoch_utc': 20270320}, 'epoch_utc'),
+    ({'epoch_utc': '2150-01-01T00:00:00'}, 'epoch_utc'),
+    ({'epoch_utc': '2027-03-20T12:00:00+02:00'}, 'epoch_utc'),
+    ({'third_body': {'sun': 'yes'}}, 'third_body.sun'),
+    ({'third_body': {'jupiter': True}}, 'third_body.jupiter'),
+    ({'eclipses': 'penumbral'}, 'eclipses'),
+    ({'solver': {'eclipse_smoothing': 0.0}}, 'solver.eclipse_smoothing'),
+    ({'solver': {'eclipse_smoothing': 20.0}}, 'solver.eclipse_smoothing'),
+])
+def test_invalid_sky_keys_name_the_field(keys, field):
+    with pytest.raises(lc.SpecError) as error:
+        lc.parse(base_dict(**keys))
+    assert error.value.field == field
+
+
+# ---- a transfer through the shadow --------------------------------------------------------
+
+@pytest.mark.slow
+def test_power_limited_transfer_through_a_turning_shadow(monkeypatch):
+    """The shadow enters at 0.08 DU and is sharpened to 0.01 DU; eclipses cost energy."""
+    monkeypatch.setattr(forces, 'active', lambda spec: ACTIVE(spec) + (TurningShadow,))
+    # At the continuation's integrator tolerance (no polish): at 1e-14 the polish of this
+    # sharp shadow stops at a residual of 7e-4 (docs/validation.md, "Time as a state").
+    spec = lc.load(SEED_A, ['revolutions=3', 'solver.eclipse_smoothing=1.0',
+                            'solver.integrator_tolerance=1e-10'])
+    solution = lc.solve(spec)
+    assert solution.converged, solution.message
+    summary = solution.summary()
+    stages = [stage['stage'] for stage in summary['stages']]
+    assert stages.count('sharpen_eclipses') == 2  # 8 -> 2 -> 1
+    assert summary['eclipse_count'] >= 1 and summary['time_in_shadow_days'] > 0.0
+    profile = solution.profile(1.0)
+    trajectory = solution.trajectory
+    hard = [TurningShadow.hard(r / spec.units.length_m, (), t / spec.units.time_s)
+            for r, t in zip(profile.position_m, profile.time_s)]
+    # At 0.01 DU (420 km) the smoothed shadow is the hard one away from its edges, and the
+    # passages counted are those of the hard shadow.
+    hard = np.array(hard)
+    assert np.mean(np.abs(profile.shadow - hard) < 1e-3) > 0.9
+    dark = hard < 0.5
+    assert summary['eclipse_count'] == np.count_nonzero(dark[1:] & ~dark[:-1]) + dark[0]
+    monkeypatch.setattr(forces, 'active', ACTIVE)
+    sunlit = lc.solve(spec)
+    assert summary['energy_cost_m2_s3'] > sunlit.summary()['energy_cost_m2_s3']
+    assert trajectory.clocked
