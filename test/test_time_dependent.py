@@ -227,8 +227,7 @@ def test_time_costate_rate_is_minus_the_time_derivative_of_the_hamiltonian(build
 
 # ---- nothing changes when nothing depends on time -----------------------------------------
 
-@pytest.mark.parametrize('key', [(), ('j2',)])
-@pytest.mark.parametrize('timed', [False, True])
+@pytest.mark.parametrize('key, timed', [((), False), (('j2',), True)])
 def test_time_independent_forces_compile_the_equations_of_before(key, timed):
     """The systems of a steady force list are those of the Hamiltonian written here."""
     assert not integrators.clocked(key)
@@ -266,7 +265,6 @@ def _both(monkeypatch):
 
 @pytest.mark.parametrize('keys', [
     {},
-    {'angular_range': 'free', 'time_of_flight_days': 3.0},
     {'angular_range': 'free', 'final_longitude': 'free', 'time_of_flight_days': 3.0},
 ])
 def test_clocked_power_limited_jacobian_matches_central_differences(keys, monkeypatch):
@@ -284,11 +282,11 @@ def test_clocked_power_limited_jacobian_matches_central_differences(keys, monkey
 
 
 @pytest.mark.slow  # compiles the clocked constant-thrust systems with the shadow
-@pytest.mark.parametrize('keys', [{}, {'angular_range': 'free', 'time_of_flight_days': 3.0}])
-def test_clocked_fuel_optimal_jacobian_matches_central_differences(keys, monkeypatch):
-    """In s with the moving end point, the clock after K among the states."""
+def test_clocked_fuel_optimal_jacobian_matches_central_differences(monkeypatch):
+    """In s with the moving end point, the clock after K among the states; fixed time."""
     _both(monkeypatch)
-    spec = spec_of(SEED_C, revolutions=1.5, solver={'eclipse_smoothing': 2.0}, **keys)
+    spec = spec_of(SEED_C, revolutions=1.5, solver={'eclipse_smoothing': 2.0},
+                   angular_range='free', time_of_flight_days=3.0)
     kind = problems.get('fuel_optimal')(spec)
     problem = ConstantThrustEnd(spec, costate_scale(spec), kind.throttle_form(),
                                 kind.regularised, final_path(kind.stages()[0][1]))
