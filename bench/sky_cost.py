@@ -12,9 +12,9 @@ of the end conditions' stage (`constant_thrust.ConstantThrustEnd`, the one that 
 sky) is built for the spec with J2 only and for the spec with J2 and the sky, and one
 propagation of each (with variational equations: `end_state`; without: `terminal_state`)
 from that solution is timed, fastest of REPEAT interleaved runs. Printed: the compile time
-of each system, the integrator steps, the wall time per propagation and the ratio
-sky / J2, with the load average (the machine is shared: only the same-run ratio means
-something).
+of each system (every integrator and function the shooting function builds), the
+integrator steps, the wall time per propagation and the ratio sky / J2, with the load
+average (the machine is shared: only the same-run ratio means something).
 """
 
 import argparse
@@ -45,6 +45,7 @@ def shooting(spec, costates):
     shoot = constant_thrust.FuelOptimal(spec).end_shooting(spec)
     z = shoot.conditions.join(costates[shoot.free], shoot.geometry.kf, 0.0)
     shoot.terminal_state(z)  # compiles the extremal too
+    shoot.end_state(z)  # and the variational system
     return shoot, z, sum(integrators.COMPILE_SECONDS.values()) - before
 
 

@@ -35,23 +35,32 @@ depend on the epoch or on the length unit.
 """
 
 import functools
+import math
 
 import heyoka as hy
 import numpy as np
+import scipy.optimize
 
 from . import epochs
 
-SUN_THRESHOLD = 1e-6
-"""VSOP2013 truncation of the Earth-Moon barycentre (AU amplitudes)."""
-MOON_THRESHOLD = 3e-6
+MOON_THRESHOLD = 1e-5
 """ELP2000 truncation of the Moon of the Moon's pull."""
-BARYCENTRE_MOON_THRESHOLD = 1e-3
-"""ELP2000 truncation of the Moon that places the Earth in the Earth-Moon barycentre."""
+FIT_THRESHOLDS = {'sun': 1e-7, 'moon': 1e-5}
+"""VSOP2013 and ELP2000 truncations of the geocentric Sun the dynamics' ellipse is fitted to."""
+FIT_DAYS = 400.0
+"""The window [epoch, epoch + FIT_DAYS] of the fit of the Sun's ellipse [days]."""
+FIT_STEP_DAYS = 0.25
+"""Spacing of the fitted samples [days]."""
+MOON_SIDEREAL_DAYS = 27.321661
+"""The Moon's sidereal period [days]: the period of the Earth's wobble about the barycentre."""
 
 AU_KM = 149597870.7
 """The astronomical unit [km] (IAU 2012 resolution B2)."""
 EARTH_GM_ELP, MOON_GM_ELP = (float(mu) for mu in hy.model.get_elp2000_mus())
 """Earth's and Moon's GM [m^3/s^2] of ELP2000 (the Earth-Moon barycentre's mass ratio)."""
+SUN_EMB_GM_AU3_DAY2 = float(sum(hy.model.get_vsop2013_mus()[i] for i in (0, 3)))
+"""GM of the Sun plus the Earth-Moon barycentre [AU^3/day^2] of VSOP2013 (the osculating
+ellipse the fit starts from)."""
 
 EPOCH_PARAMETER = 'epoch_tdb_jc'
 TU_PARAMETER = 'tu_jc'
@@ -108,9 +117,36 @@ def moon_position(centuries, thresh=MOON_THRESHOLD):
     return _apply(fk5_to_eme2000(), hy.model.elp2000_cartesian_fk5(centuries, thresh=thresh))
 
 
-def sun_position(centuries, thresh=SUN_THRESHOLD, moon_thresh=BARYCENTRE_MOON_THRESHOLD):
+SUN_PARAMETERS = ('sun_e', 'sun_m0', 'sun_n', 'sun_nu') + tuple(
+    f'sun_{vector}{axis}' for vector in 'abcd' for axis in 'xyz')
+"""Runtime parameters of the Sun's ellipse (`sun_ellipse`), values: `sun_values`."""
+
+
+def sun_ellipse(t, parameters):
     """
-    Geocentric Sun [AU] in EME2000: -EMB (VSOP2013) + mu_M/(mu_E + mu_M) r_Moon (ELP2000).
+    Geocentric Sun [DU] in EME2000 at flight time t [TU]: the ellipse fitted over the window.
+
+    s = A (cos E - e) + B sin E + C cos(nu t) + D sin(nu t), E = kepE(e, M0 + n t): the
+    Earth-Moon barycentre's Keplerian ellipse about the Sun seen from the Earth, and the
+    Earth's monthly wobble about the barycentre as a circle of the Moon's sidereal rate nu.
+
+    :param parameters: the expressions (or numbers) of SUN_PARAMETERS, in that order.
+    :return: [x, y, z] expressions.
+    """
+    e, m0, n, nu = parameters[:4]
+    a, b, c, d = (parameters[4 + 3 * k:7 + 3 * k] for k in range(4))
+    anomaly = hy.kepE(e, m0 + n * t)
+    cos_e, sin_e = hy.cos(anomaly) - e, hy.sin(anomaly)
+    cos_nu, sin_nu = hy.cos(nu * t), hy.sin(nu * t)
+    return [a[k] * cos_e + b[k] * sin_e + c[k] * cos_nu + d[k] * sin_nu for k in range(3)]
+
+
+def theory_sun_position(centuries, thresh, moon_thresh):
+    """
+    Geocentric Sun [AU] in EME2000 of the theories, the reference of the fit (`sun_fit`).
+
+    -EMB (VSOP2013) + mu_M/(mu_E + mu_M) r_Moon (ELP2000): the Earth lies at
+    EMB - mu_M/(mu_E + mu_M) r_Moon (ELP2000's mass ratio).
 
     :param centuries: heyoka expression of TDB Julian centuries since J2000.
     :return: [x, y, z] expressions.
@@ -120,6 +156,91 @@ def sun_position(centuries, thresh=SUN_THRESHOLD, moon_thresh=BARYCENTRE_MOON_TH
     moon_icrs = hy.model.rot_fk5j2000_icrs(
         hy.model.elp2000_cartesian_fk5(centuries, thresh=moon_thresh))
     return _apply(frame_bias(), [-b + offset * m for b, m in zip(barycentre, moon_icrs)])
+
+
+@functools.lru_cache(maxsize=None)
+def _theory_sun():
+    """Compiled f(centuries (1, n)) -> (3, n) [AU] of `theory_sun_position` at FIT_THRESHOLDS."""
+    centuries = hy.make_vars('centuries')
+    return hy.cfunc(theory_sun_position(centuries, FIT_THRESHOLDS['sun'],
+                                        FIT_THRESHOLDS['moon']), [centuries])
+
+
+@functools.lru_cache(maxsize=None)
+def _barycentre_state():
+    """Compiled f(centuries (1, n)) -> (6, n) of VSOP2013's barycentre [AU, AU/day], ICRS."""
+    centuries = hy.make_vars('centuries')
+    return hy.cfunc(hy.model.vsop2013_cartesian_icrf(3, centuries / 10.0,
+                                                     thresh=FIT_THRESHOLDS['sun'])[:6],
+                    [centuries])
+
+
+def _ellipse_km(fit, days):
+    """Evaluate the fitted ellipse (numpy) at days since the epoch: (3, n) [km]."""
+    e, m0, n, nu = fit[:4]
+    vectors = fit[4:].reshape(4, 3, 1)
+    mean = m0 + n * np.asarray(days, dtype=float)
+    anomaly = mean + e * np.sin(mean)
+    for _ in range(8):
+        anomaly = anomaly - (anomaly - e * np.sin(anomaly) - mean) / (1.0 - e * np.cos(anomaly))
+    return (vectors[0] * (np.cos(anomaly) - e) + vectors[1] * np.sin(anomaly)
+            + vectors[2] * np.cos(nu * days) + vectors[3] * np.sin(nu * days))
+
+
+@functools.lru_cache(maxsize=None)
+def sun_fit(epoch_tdb_jd):
+    """
+    Least-squares fit of `sun_ellipse` to the theories' Sun over [epoch, epoch + FIT_DAYS].
+
+    Started from the osculating ellipse of the barycentre at the epoch (VSOP2013, GM of the
+    Sun and the Earth-Moon barycentre), the wobble from a linear fit at that ellipse; the
+    samples are every FIT_STEP_DAYS. Units: km and days (`sun_values` turns them canonical).
+
+    :return: the 16 numbers of SUN_PARAMETERS [rad, rad/day, km].
+    """
+    days = np.arange(0.0, FIT_DAYS + FIT_STEP_DAYS / 2, FIT_STEP_DAYS)
+    centuries = (float(epoch_tdb_jd) - epochs.J2000_JD + days) / epochs.DAYS_PER_JULIAN_CENTURY
+    target = _theory_sun()(centuries[None, :]) * AU_KM
+    gm = SUN_EMB_GM_AU3_DAY2 * AU_KM ** 3
+    state = -_barycentre_state()(centuries[:1, None])[:, 0].reshape(2, 3) * AU_KM
+    position, velocity = frame_bias() @ state[0], frame_bias() @ state[1]
+    momentum = np.cross(position, velocity)
+    radius = np.linalg.norm(position)
+    eccentricity = np.cross(velocity, momentum) / gm - position / radius
+    e = np.linalg.norm(eccentricity)
+    axis = 1.0 / (2.0 / radius - velocity @ velocity / gm)
+    periapsis = eccentricity / e
+    normal = np.cross(momentum, periapsis) / np.linalg.norm(momentum)
+    anomaly = math.atan2(position @ velocity / math.sqrt(gm * axis), 1.0 - radius / axis)
+    nu = 2.0 * np.pi / MOON_SIDEREAL_DAYS
+    fit = np.concatenate([[e, anomaly - e * math.sin(anomaly), math.sqrt(gm / axis ** 3), nu],
+                          axis * periapsis, axis * math.sqrt(1.0 - e * e) * normal,
+                          np.zeros(6)])
+    wobble = target - _ellipse_km(fit, days)
+    basis = np.stack([np.cos(nu * days), np.sin(nu * days)], axis=1)
+    fit[10:] = np.linalg.lstsq(basis, wobble.T, rcond=None)[0].ravel()
+    free = [0, 1, 2] + list(range(4, 16))
+
+    def residual(values):
+        trial = fit.copy()
+        trial[free] = values
+        return (_ellipse_km(trial, days) - target).ravel()
+    fit[free] = scipy.optimize.least_squares(residual, fit[free], x_scale='jac').x
+    return tuple(float(v) for v in fit)
+
+
+def sun_values(epoch_tdb_jd, units):
+    """Values of SUN_PARAMETERS [canonical: rad, rad/TU, DU] for an epoch and units."""
+    fit = sun_fit(float(epoch_tdb_jd))
+    tu_days = units.time_s / epochs.SECONDS_PER_DAY
+    km_du = 1e3 / units.length_m
+    return ((fit[0], fit[1], fit[2] * tu_days, fit[3] * tu_days)
+            + tuple(v * km_du for v in fit[4:]))
+
+
+def sun_km(epoch_tdb_jd, days):
+    """Evaluate the dynamics' Sun (numpy) [km] in EME2000 at TDB days since the epoch: (3, n)."""
+    return _ellipse_km(np.array(sun_fit(float(epoch_tdb_jd))), np.atleast_1d(days))
 
 
 def time_values(epoch_tdb_jd, units):
@@ -135,18 +256,8 @@ def time_values(epoch_tdb_jd, units):
 
 
 @functools.lru_cache(maxsize=None)
-def evaluator(body, thresh=None):
-    """
-    Compiled numpy evaluator of a body's position: f(centuries array) -> (3, n) [km].
-
-    :param body: 'sun' or 'moon'.
-    :param thresh: truncation (default: the module's for that body).
-    """
+def moon_evaluator(thresh=MOON_THRESHOLD):
+    """Compiled numpy evaluator of the Moon: f(TDB centuries since J2000, array) -> (3, n) [km]."""
     centuries = hy.make_vars('centuries')
-    if body == 'sun':
-        position = [AU_KM * c for c in sun_position(
-            centuries, SUN_THRESHOLD if thresh is None else thresh)]
-    else:
-        position = moon_position(centuries, MOON_THRESHOLD if thresh is None else thresh)
-    function = hy.cfunc(position, [centuries])
+    function = hy.cfunc(moon_position(centuries, thresh), [centuries])
     return lambda values: function(np.atleast_1d(np.asarray(values, dtype=float))[None, :])

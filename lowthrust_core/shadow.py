@@ -110,29 +110,33 @@ class _Shadow:
     kind = 'thrust_factor'
     time_dependent = True
     model = None
-    parameters = ephemeris.TIME_PARAMETERS + ('earth_radius_du', 'sun_radius_du', SMOOTHING)
+    parameters = (ephemeris.TIME_PARAMETERS + ephemeris.SUN_PARAMETERS
+                  + ('earth_radius_du', 'sun_radius_du', SMOOTHING))
+    _RADII = len(ephemeris.TIME_PARAMETERS) + len(ephemeris.SUN_PARAMETERS)
+    """Index of earth_radius_du among the parameters."""
 
     @classmethod
     def values(cls, spec):
-        """Runtime parameter values: the ephemeris' time and length, the radii [DU], eps."""
+        """Runtime parameter values: time and length, the Sun's ellipse, the radii [DU], eps."""
         km_du = 1e3 / spec.units.length_m
         return (ephemeris.time_values(spec.epoch_tdb_jd, spec.units)
+                + ephemeris.sun_values(spec.epoch_tdb_jd, spec.units)
                 + (EARTH_RADIUS_KM * km_du, SUN_RADIUS_KM * km_du,
                    float(spec.solver[SMOOTHING])))
 
     @classmethod
     def factor(cls, x, K, parameters, t):
         """Smoothed shadow factor nu at x, K and flight time t [TU] (heyoka expression)."""
-        earth_radius, sun_radius, smoothing = parameters[3:6]
-        return smoothed_factor(cls.model, third_body.position(x, K),
-                               third_body.Sun.body(parameters, t), earth_radius, sun_radius,
-                               smoothing)
+        earth_radius, sun_radius, smoothing = parameters[cls._RADII:cls._RADII + 3]
+        sun = ephemeris.sun_ellipse(t, parameters[len(ephemeris.TIME_PARAMETERS):cls._RADII])
+        return smoothed_factor(cls.model, third_body.position(x, K), sun, earth_radius,
+                               sun_radius, smoothing)
 
     @classmethod
     def hard(cls, r, values, t):
         """Shadow factor of the model at r [DU] and flight time t [TU], the Sun from pyerfa."""
-        return float(hard_factor(cls.model, r, third_body.erfa_sun(values, t), values[3],
-                                 values[4]))
+        return float(hard_factor(cls.model, r, third_body.erfa_sun(values, t),
+                                 values[cls._RADII], values[cls._RADII + 1]))
 
 
 class Cylindrical(_Shadow):

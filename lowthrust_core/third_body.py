@@ -208,7 +208,13 @@ def erfa_moon(values, t):
 
 
 class _ThirdBody:
-    """The protocol of a third body; a subclass names the body, its GM, its positions."""
+    """
+    The protocol of a third body; a subclass names the body, its GM, its positions.
+
+    Runtime parameters: the ephemeris' time and length (TIME_PARAMETERS, which the
+    certificate's pyerfa tables read), the body's GM, then those of its position in the
+    dynamics (`position_parameters`).
+    """
 
     kind = 'acceleration'
     time_dependent = True
@@ -216,9 +222,9 @@ class _ThirdBody:
 
     @classmethod
     def values(cls, spec):
-        """Runtime parameter values [canonical]: the ephemeris' time and length, then GM."""
+        """Runtime parameter values [canonical]: time and length, GM, the position's."""
         return (ephemeris.time_values(spec.epoch_tdb_jd, spec.units)
-                + (cls.gm_m3_s2 / spec.units.mu_m3_s2,))
+                + (cls.gm_m3_s2 / spec.units.mu_m3_s2,) + cls.position_values(spec))
 
     @classmethod
     def rtn(cls, x, K, parameters, t):
@@ -231,28 +237,28 @@ class _ThirdBody:
         return battin_drift(x, K, primer, cls.body(parameters, t), parameters[3])
 
     @classmethod
-    def body(cls, parameters, t):
-        """Geocentric position [DU] of the body at flight time t [TU] (expressions)."""
-        epoch_jc, tu_jc, km_du = parameters[:3]
-        centuries = ephemeris.time_argument(t, epoch_jc, tu_jc)
-        return [cls.position_unit_km * km_du * s for s in cls.position(centuries)]
-
-    @classmethod
     def inertial(cls, r, values, t):
         """Inertial acceleration [DU/TU^2] at r [DU], flight time t [TU], body from pyerfa."""
         return battin_inertial(r, cls.erfa_body(values, t), values[3])
 
 
 class Sun(_ThirdBody):
-    """The Sun's pull on a geocentric orbit (VSOP2013 in the dynamics, epv00 to certify)."""
+    """The Sun's pull on a geocentric orbit (an ellipse in the dynamics, epv00 to certify)."""
 
     name = 'sun'
-    parameters = ephemeris.TIME_PARAMETERS + ('sun_gm',)
+    parameters = ephemeris.TIME_PARAMETERS + ('sun_gm',) + ephemeris.SUN_PARAMETERS
     gm_m3_s2 = SUN_GM_M3_S2
     erfa_body = staticmethod(erfa_sun)
 
-    position = staticmethod(ephemeris.sun_position)
-    position_unit_km = ephemeris.AU_KM
+    @staticmethod
+    def position_values(spec):
+        """Values of the fitted ellipse's parameters (`ephemeris.sun_values`)."""
+        return ephemeris.sun_values(spec.epoch_tdb_jd, spec.units)
+
+    @staticmethod
+    def body(parameters, t):
+        """Geocentric position [DU] of the Sun at flight time t [TU] (expressions)."""
+        return ephemeris.sun_ellipse(t, parameters[4:])
 
 
 class Moon(_ThirdBody):
@@ -263,5 +269,14 @@ class Moon(_ThirdBody):
     gm_m3_s2 = MOON_GM_M3_S2
     erfa_body = staticmethod(erfa_moon)
 
-    position = staticmethod(ephemeris.moon_position)
-    position_unit_km = 1.0
+    @staticmethod
+    def position_values(spec):
+        """No parameters besides the time's: ()."""
+        return ()
+
+    @staticmethod
+    def body(parameters, t):
+        """Geocentric position [DU] of the Moon at flight time t [TU] (expressions)."""
+        epoch_jc, tu_jc, km_du = parameters[:3]
+        centuries = ephemeris.time_argument(t, epoch_jc, tu_jc)
+        return [km_du * s for s in ephemeris.moon_position(centuries)]

@@ -1,14 +1,14 @@
 """
 The epoch and the geocentric Sun and Moon of the dynamics, against independent formulas.
 
-The Sun and the Moon of the dynamics (heyoka's VSOP2013 and ELP2000, truncated, in EME2000)
-against pyerfa's `epv00` and `moon98` (a different theory each) over the year 2027 at hourly
-epochs. The bounds are derived from the errors of each side (docs/validation.md, section
-"The Sun and the Moon of the dynamics"): the truncation error of the dynamics' theory,
-measured against the same theory at a 1000 times finer threshold by bench/sky_models.py,
-plus the error erfa documents for its own model, plus the coarse Moon that puts the Earth in
-the Earth-Moon barycentre (its error / 82.3). Both sides use the same frame bias matrix
-(checked against erfa's), so the frame adds nothing.
+The Sun and the Moon of the dynamics (an ellipse and a wobble fitted to heyoka's VSOP2013 and
+ELP2000 over the flight window; ELP2000 truncated; in EME2000) against pyerfa's `epv00` and
+`moon98` (a different theory each) at hourly epochs (docs/validation.md, section "The Sun and
+the Moon of the dynamics"). The Moon's bound is derived from the errors of each side: the
+truncation error of ELP2000, measured against the same theory at a 10^4 times finer
+threshold by bench/sky_models.py, plus the error erfa documents for moon98. The Sun's is the
+accuracy the shadow needs (SUN_ANGLE_RAD). Both sides use the same frame bias matrix (checked
+against erfa's), so the frame adds nothing.
 """
 
 import math
@@ -22,14 +22,11 @@ import pytest
 HOURS_2027 = 2461406.5 + np.arange(0, 365 * 24 + 1) / 24.0
 """TDB Julian dates: every hour of 2027 (the TT - TDB difference, 1.7 ms, is immaterial)."""
 
-SUN_TRUNCATION_KM = (691.0, 350.0)
-"""Max and RMS over 2027 of VSOP2013 at SUN_THRESHOLD (1e-6) against 1e-9 [km]."""
-EPV00_KM = (11.2, 3.7)
-"""erfa.epv00's heliocentric Earth against DE405, 1900-2100: max and RMS [km] (its notes)."""
-BARYCENTRE_MOON_KM = 1710.0 / 82.3
-"""ELP2000 at BARYCENTRE_MOON_THRESHOLD (1e-3) against 1e-8, max 1706 km, times mu_M/mu_EM."""
-MOON_TRUNCATION_KM = (11.8, 5.2)
-"""Max and RMS over 2027 of ELP2000 at MOON_THRESHOLD (3e-6) against 1e-8 [km]."""
+SUN_ANGLE_RAD = 2e-5
+"""Bound of the Sun's error over the fitted window, in its direction [rad]: eclipse times at
+GEO to 0.3 s (the shadow needs about 1e-4 rad for a second), the solar tide to 6e-5."""
+MOON_TRUNCATION_KM = (31.8, 12.1)
+"""Max and RMS over 2027 of ELP2000 at MOON_THRESHOLD (1e-5) against 1e-8 [km]."""
 MOON98_KM = (31.7, 6.1)
 """erfa.moon98 against ELP/MPP02, 1950-2100: max and RMS [km] (its notes)."""
 THEORY_KM = 1.0
@@ -70,32 +67,38 @@ def test_fk5_to_eme2000_is_a_rotation_by_tens_of_milliarcseconds():
     assert 1e-8 < angle < 50e-3 / 206264.806
 
 
-def test_sun_against_erfa_over_2027():
-    max_km, rms_km = _errors(ephemeris.evaluator('sun')(_centuries(HOURS_2027)),
-                             _erfa_sun_km(HOURS_2027))
-    print(f'Sun against erfa.epv00, 2027 hourly: max {max_km:.1f} km, RMS {rms_km:.1f} km')
-    assert max_km < SUN_TRUNCATION_KM[0] + EPV00_KM[0] + BARYCENTRE_MOON_KM + THEORY_KM
-    assert rms_km < SUN_TRUNCATION_KM[1] + EPV00_KM[1] + BARYCENTRE_MOON_KM + THEORY_KM
+@pytest.mark.parametrize('epoch_utc', ['2027-03-20T12:00:00', '2027-06-21T12:00:00'])
+def test_sun_against_erfa_over_the_fitted_window(epoch_utc):
+    epoch = epochs.parse_utc(epoch_utc)
+    days = np.arange(0.0, ephemeris.FIT_DAYS, 1.0 / 24.0)
+    reference = _erfa_sun_km(epoch.tdb + days)
+    distance = np.linalg.norm(ephemeris.sun_km(epoch.tdb, days) - reference, axis=0)
+    angle = distance / np.linalg.norm(reference, axis=0)
+    print(f'Sun against erfa.epv00, {ephemeris.FIT_DAYS:.0f} d hourly from {epoch_utc}: '
+          f'max {distance.max():.0f} km, RMS {np.sqrt(np.mean(distance ** 2)):.0f} km, '
+          f'{angle.max():.2e} rad')
+    assert angle.max() < SUN_ANGLE_RAD
 
 
 def test_moon_against_erfa_over_2027():
-    max_km, rms_km = _errors(ephemeris.evaluator('moon')(_centuries(HOURS_2027)),
+    max_km, rms_km = _errors(ephemeris.moon_evaluator()(_centuries(HOURS_2027)),
                              _erfa_moon_km(HOURS_2027))
     print(f'Moon against erfa.moon98, 2027 hourly: max {max_km:.1f} km, RMS {rms_km:.1f} km')
     assert max_km < MOON_TRUNCATION_KM[0] + MOON98_KM[0] + THEORY_KM
     assert rms_km < MOON_TRUNCATION_KM[1] + MOON98_KM[1] + THEORY_KM
 
 
-def test_the_barycentre_offset_is_in_the_sun():
-    """Without the Moon's offset of the Earth the Sun is off by ~4670 km (a = 384400/82.3)."""
-    centuries = _centuries(HOURS_2027[::24])
-    with_offset = ephemeris.evaluator('sun')(centuries)
-    reference = _erfa_sun_km(HOURS_2027[::24])
-    moon = ephemeris.evaluator('moon')(centuries)
-    offset = ephemeris.MOON_GM_ELP / (ephemeris.EARTH_GM_ELP + ephemeris.MOON_GM_ELP) * moon
-    without = _errors(with_offset - offset, reference)[1]
-    assert 4000.0 < without < 5500.0
-    assert _errors(with_offset, reference)[1] < 0.15 * without
+def test_the_earths_wobble_is_in_the_sun():
+    """Without the wobble about the barycentre the Sun is off by ~4670 km (384400/82.3)."""
+    epoch = epochs.parse_utc('2027-03-20T12:00:00')
+    days = np.arange(0.0, ephemeris.FIT_DAYS, 1.0)
+    fit = np.array(ephemeris.sun_fit(epoch.tdb))
+    reference = _erfa_sun_km(epoch.tdb + days)
+    without = fit.copy()
+    without[10:] = 0.0
+    rms_without = _errors(ephemeris._ellipse_km(without, days), reference)[1]
+    assert 4000.0 < rms_without < 5500.0
+    assert _errors(ephemeris._ellipse_km(fit, days), reference)[1] < 0.2 * rms_without
 
 
 def test_time_values_turn_flight_time_into_centuries():

@@ -42,9 +42,9 @@ def _geo_state():
 def _sun_dynamics():
     """Return the dynamics' Sun [DU] along T (the class's expression, compiled)."""
     t = hy.make_vars('t')
-    par = [hy.par[i] for i in range(3)]
+    par = [hy.par[i] for i in range(len(third_body.Sun.parameters))]
     function = hy.cfunc(third_body.Sun.body(par, t), [t])
-    values = third_body.Sun.values(SPEC)[:3]
+    values = third_body.Sun.values(SPEC)
     return function(T[None, :], pars=np.repeat(np.array(values)[:, None], T.size, axis=1))
 
 
