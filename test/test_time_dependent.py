@@ -364,9 +364,8 @@ def test_epoch_is_converted_to_tdb_once():
 
 
 def test_sky_keys_round_trip_and_default_off():
-    spec = lc.parse(base_dict(epoch_utc='2027-03-20T12:00:00', third_body={'sun': True},
-                              eclipses='conical'))
-    assert spec.third_body == ('sun',) and spec.eclipses == 'conical' and spec.time_dependent
+    spec = lc.parse(base_dict(epoch_utc='2027-03-20T12:00:00', third_body={'sun': True}))
+    assert spec.third_body == ('sun',) and spec.eclipses == 'none' and spec.time_dependent
     assert lc.parse(spec.as_dict()) == spec
     plain = lc.load(SEED_A)
     assert not plain.time_dependent and plain.epoch_utc is None
@@ -375,9 +374,17 @@ def test_sky_keys_round_trip_and_default_off():
     assert dated.epoch_utc == '2027-06-21T12:00:00'
 
 
+@pytest.mark.parametrize('model', ['cylindrical', 'conical'])
+def test_the_shadow_is_refused_until_its_continuation_converges(model):
+    """The sharpening of the shadow stalls on the seed cases (docs/validation.md)."""
+    with pytest.raises(lc.SpecError) as error:
+        lc.parse(base_dict(epoch_utc='2027-03-20T12:00:00', eclipses=model))
+    assert error.value.field == 'eclipses' and 'not available yet' in error.value.reason
+
+
 @pytest.mark.parametrize('keys, field', [
     ({'third_body': {'sun': True}}, 'epoch_utc'),
-    ({'eclipses': 'conical'}, 'epoch_utc'),
+    ({'eclipses': 'conical'}, 'eclipses'),
     ({'epoch_utc': '2027-13-40T12:00:00'}, 'epoch_utc'),
     ({'epoch_utc': 'tomorrow'}, 'epoch_utc'),
     ({'epoch_utc': 20270320}, 'epoch_utc'),
