@@ -3,17 +3,19 @@ Geocentric Sun and Moon as heyoka expressions of time, in the frame of the eleme
 
 The dynamics need the positions of the Sun and the Moon as expressions of the flight time, so
 that the costate equations (and the time costate l_t' = -dH/dt) come from symbolic
-differentiation. They come from heyoka's own analytical theories (docs/method.md, section
-"Third bodies and the Earth's shadow"):
+differentiation. Every operation of these expressions is repeated in the derivatives in t
+of every right-hand side of the variational equations, so they are kept small
+(docs/method.md, section "Third bodies and the Earth's shadow"):
 
 - the Moon: ELP2000 (Chapront-Touze & Chapront), `heyoka.model.elp2000_cartesian_fk5`, the
-  geocentric Moon [km] on the mean equator and equinox of J2000 of the FK5; time argument:
-  TDB Julian centuries since J2000;
-- the Sun: VSOP2013 (Simon et al. 2013), `heyoka.model.vsop2013_cartesian_icrf(3, ...)`, the
-  heliocentric Earth-Moon barycentre [AU] on the ICRS axes; time argument: TDB Julian
-  millennia since J2000. The Earth lies at EMB - mu_M/(mu_E + mu_M) r_Moon (ELP2000's mass
-  ratio), so the geocentric Sun is -EMB + mu_M/(mu_E + mu_M) r_Moon, with a coarse Moon
-  (BARYCENTRE_MOON_THRESHOLD: its error enters divided by 82.3).
+  geocentric Moon [km] on the mean equator and equinox of J2000 of the FK5, truncated at
+  MOON_THRESHOLD; time argument: TDB Julian centuries since J2000;
+- the Sun: `sun_ellipse`, a Keplerian ellipse (heyoka's `kepE`) and a circle of the Moon's
+  sidereal period (the Earth's wobble about the Earth-Moon barycentre), whose 16 numbers
+  are runtime parameters fitted by least squares over [epoch, epoch + FIT_DAYS]
+  (`sun_fit`) to the geocentric Sun of the theories, -EMB + mu_M/(mu_E + mu_M) r_Moon:
+  VSOP2013 (Simon et al. 2013, `heyoka.model.vsop2013_cartesian_icrf(3, ...)`, the
+  heliocentric barycentre on the ICRS axes) and ELP2000 with ELP2000's mass ratio.
 
 The frame: EME2000 here is the mean equator and equinox of J2000 of the IAU 2000 frame bias,
 r_EME2000 = B r_ICRS with B = R1(-eta0) R2(xi0) R3(da0) (IERS Conventions 2010, eq. 5.21:
@@ -22,16 +24,16 @@ test/test_ephemeris.py). The Moon goes FK5 -> ICRS (`heyoka.model.rot_fk5j2000_i
 one constant matrix; FK5 J2000 and this frame differ by a rotation of 30 mas (0.06 km at
 the Moon, 22 km at the Sun).
 
-The theories are truncated (heyoka's `thresh`: terms of amplitude below it are dropped); the
-thresholds below were chosen by measurement (bench/sky_models.py, docs/validation.md,
-section "The Sun and the Moon of the dynamics"): expression size, compile time and cost per
-evaluation against the position error over 2027.
+The truncation and the fit were chosen by measurement (bench/sky_models.py,
+docs/validation.md, section "The Sun and the Moon of the dynamics"): expression size and the
+cost of the solver's systems against the position error.
 
-All time arguments are built from one runtime parameter pair, shared by the Sun, the Moon
-and the shadow (`time_argument`): EPOCH_PARAMETER, the epoch in TDB Julian centuries since
-J2000, and TU_PARAMETER, the time unit in Julian centuries, so that the flight time t [TU]
-gives T = epoch + tu t. LENGTH_PARAMETER is the km in DU. A compiled system thus does not
-depend on the epoch or on the length unit.
+The Moon's time argument is built from one runtime parameter pair, shared with the
+certificate's tables (`time_argument`): EPOCH_PARAMETER, the epoch in TDB Julian centuries
+since J2000, and TU_PARAMETER, the time unit in Julian centuries, so that the flight time
+t [TU] gives T = epoch + tu t. LENGTH_PARAMETER is the km in DU. The Sun's parameters are
+canonical (`sun_values`). A compiled system thus does not depend on the epoch or on the
+length unit.
 """
 
 import functools
