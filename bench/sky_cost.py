@@ -3,8 +3,8 @@ Cost of one propagation under the sky (the Sun, the Moon, the shadow) against J2
 
 Run from the repository root:
 
-    .venv/bin/python bench/sky_cost.py                      # case C, J2 vs J2 + Sun + Moon +
-                                                            # conical shadow at 2027-03-20
+    .venv/bin/python bench/sky_cost.py            # case C, J2 vs J2 + Sun + Moon at 2027-03-20
+    .venv/bin/python bench/sky_cost.py --shadow   # ... + the conical shadow
     .venv/bin/python bench/sky_cost.py --case seed_ot_10rev.yaml --sky third_body.sun=true
 
 The case is solved once with J2 only (its fuel-optimal solution); then the shooting function
@@ -14,7 +14,9 @@ propagation of each (with variational equations: `end_state`; without: `terminal
 from that solution is timed, fastest of REPEAT interleaved runs. Printed: the compile time
 of each system (every integrator and function the shooting function builds), the
 integrator steps, the wall time per propagation and the ratio sky / J2, with the load
-average (the machine is shared: only the same-run ratio means something).
+average (the machine is shared: only the same-run ratio means something). The spec refuses
+`eclipses` for now (docs/validation.md, "The Earth's shadow in the seed cases"): --shadow
+adds the conical shadow to the sky's forces directly (`forces.active`), as the tests do.
 """
 
 import argparse
@@ -27,13 +29,12 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import lowthrust_core as lc  # noqa: E402 - the repository root is put on the path first
-from lowthrust_core import constant_thrust, integrators  # noqa: E402
+from lowthrust_core import constant_thrust, forces, integrators, shadow  # noqa: E402
 from lowthrust_core.power_limited import costate_scale  # noqa: E402
 
 TRANSFERS = ROOT / 'config' / 'transfers'
 EARTH_J2 = 'central_body.j2=1.08262668e-3'
-SKY = ('epoch_utc=2027-03-20T12:00:00', 'third_body.sun=true', 'third_body.moon=true',
-       'eclipses=conical')
+SKY = ('epoch_utc=2027-03-20T12:00:00', 'third_body.sun=true', 'third_body.moon=true')
 """The sky of the default run."""
 REPEAT = 3
 """Interleaved repetitions of each propagation; the fastest is kept."""
@@ -61,7 +62,12 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--case', default='seed_ot_20rev.yaml')
     parser.add_argument('--sky', action='append', default=None, metavar='KEY=VALUE')
+    parser.add_argument('--shadow', action='store_true', help='add the conical shadow')
     args = parser.parse_args()
+    if args.shadow:
+        steady = forces.active
+        forces.active = lambda spec: steady(spec) + ((shadow.Conical,) if spec.time_dependent
+                                                     else ())
     base = lc.load(TRANSFERS / args.case, [EARTH_J2])
     sky = lc.load(TRANSFERS / args.case, [EARTH_J2, *(args.sky or SKY)])
     solution = lc.solve(base, certify=False)

@@ -45,7 +45,7 @@ import scipy.optimize
 
 from . import epochs
 
-MOON_THRESHOLD = 1e-5
+MOON_THRESHOLD = 3e-6
 """ELP2000 truncation of the Moon of the Moon's pull."""
 FIT_THRESHOLDS = {'sun': 1e-7, 'moon': 1e-5}
 """VSOP2013 and ELP2000 truncations of the geocentric Sun the dynamics' ellipse is fitted to."""

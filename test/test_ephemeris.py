@@ -25,8 +25,8 @@ HOURS_2027 = 2461406.5 + np.arange(0, 365 * 24 + 1) / 24.0
 SUN_ANGLE_RAD = 2e-5
 """Bound of the Sun's error over the fitted window, in its direction [rad]: eclipse times at
 GEO to 0.3 s (the shadow needs about 1e-4 rad for a second), the solar tide to 6e-5."""
-MOON_TRUNCATION_KM = (31.8, 12.1)
-"""Max and RMS over 2027 of ELP2000 at MOON_THRESHOLD (1e-5) against 1e-8 [km]."""
+MOON_TRUNCATION_KM = (11.8, 5.1)
+"""Max and RMS over 2027 of ELP2000 at MOON_THRESHOLD (3e-6) against 1e-8 [km]."""
 MOON98_KM = (31.7, 6.1)
 """erfa.moon98 against ELP/MPP02, 1950-2100: max and RMS [km] (its notes)."""
 THEORY_KM = 1.0
