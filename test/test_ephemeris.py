@@ -5,8 +5,8 @@ The Sun and the Moon of the dynamics (an ellipse and a wobble fitted to heyoka's
 ELP2000 over the flight window; ELP2000 truncated; in EME2000) against pyerfa's `epv00` and
 `moon98` (a different theory each) at hourly epochs (docs/validation.md, section "The Sun and
 the Moon of the dynamics"). The Moon's bound is derived from the errors of each side: the
-truncation error of ELP2000, measured against the same theory at a 10^4 times finer
-threshold by bench/sky_models.py, plus the error erfa documents for moon98. The Sun's is the
+truncation error of ELP2000, measured against the same theory at a much finer threshold
+(1e-8) by bench/sky_models.py, plus the error erfa documents for moon98. The Sun's is the
 accuracy the shadow needs (SUN_ANGLE_RAD). Both sides use the same frame bias matrix (checked
 against erfa's), so the frame adds nothing.
 """
