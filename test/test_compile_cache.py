@@ -52,7 +52,7 @@ def files(folder):
 
 def regularised_extremal():
     """Build the constant-thrust extremal in s with its K = Kf event (the solver's)."""
-    system, _, _, _, K, dt, _ = integrators._constant_thrust_system(
+    system, _, _, _, K, dt, _, _ = integrators._constant_thrust_system(
         'atan', True, 'hamiltonian', ())
     t = hy.make_vars('t')
     return compile_cache.taylor_adaptive(
