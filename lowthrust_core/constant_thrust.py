@@ -26,6 +26,7 @@ for the moving end point: dy/dz = Phi_y - F_y (dK/dz) / (dK/ds)
 Minimum-time extremals have no switches and are integrated in K.
 """
 
+import dataclasses
 import math
 import time
 
@@ -36,6 +37,13 @@ from . import certificate, continuation, contract, end_conditions, integrators
 from .integrators import reset
 from .power_limited import costate_scale, Geometry, PowerLimited
 
+PATH_SMOOTHING = 1e-2
+"""Smoothing eps of the continuation in the flight time (`FuelOptimal._from_fastest`): the
+coast arcs open over a wider range of flight times than at solver.smoothing, in fewer steps
+(measured in docs/validation.md, "The cheapest transfer in a given time")."""
+SHARPENING_FACTOR = 0.1
+"""Factor of the smoothing between two corrections of the sharpening after the continuation
+in the flight time (solver.smoothing down to solver.final_smoothing)."""
 S_LIMIT = 1e15
 """Upper bound of the regularised variable s: the event K(s) = Kf always comes first."""
 LM_INDEX = 6
@@ -482,6 +490,11 @@ class ConstantThrust(contract.Problem):
         """
         warm = None if warm is None else np.asarray(warm, dtype=float)
         extras = end_conditions.extra_count(self.spec)
+        if warm is not None and extras == 2 and len(warm) == 9 and self._timed_free_end():
+            solution = self._from_neighbour(run, warm)
+            if solution.converged or solution.status in ('cancelled', 'time_budget'):
+                return solution
+            return self._from_fastest(run)
         if warm is not None and extras and len(warm) == len(COSTATES) + extras:
             solution = self._warm_end(run, warm)
             if solution is not None:
@@ -489,10 +502,8 @@ class ConstantThrust(contract.Problem):
             warm = warm[:len(COSTATES)]
         if warm is not None and len(warm) == len(COSTATES):
             return self._continue(run, warm, None)
-        if warm is None and self._guided():
-            solution = self._guided_solve(run)
-            if solution is not None:
-                return solution
+        if warm is None and self._timed_free_end():
+            return self._from_fastest(run)
         result, costates = PowerLimited(self.spec).solve_stage(run, warm, final=False)
         trajectory = PowerLimited(self.spec).trajectory(costates)
         if not result.converged:
@@ -507,10 +518,54 @@ class ConstantThrust(contract.Problem):
         scale = 2.0 if self.spec.solver['homotopy'] == 'petukhov_eq30' else 1.0
         return self._continue(run, np.append(scale * costates, 0.0), self.stages())
 
-    def _guided(self):
-        """Tell whether the revolutions come from the power-limited search (`_guided_solve`)."""
+    def _timed_free_end(self):
+        """Tell whether the solve starts from the fastest transfer (`_from_fastest`)."""
         return (self.spec.angular_range == 'free' == self.spec.final_longitude
                 and not smooth_in_range(self.throttle_form()))
+
+    def _from_fastest(self, run):
+        """
+        Solve a free range and longitude at a fixed time from the fastest transfer.
+
+        The minimum-time transfer over free revolutions is solved first (a request below its
+        flight time is refused as infeasible); the flight time is then continued from there
+        to the requested one at PATH_SMOOTHING (`solver.Run.follow_flight_time`), the
+        switches sharpened to solver.final_smoothing and the result polished
+        (docs/method.md, "The path in the flight time").
+        """
+        fastest_spec = dataclasses.replace(self.spec, problem=MinimumTime.name,
+                                           time_of_flight_days=None)
+        fastest = MinimumTime(fastest_spec).solve(run.step(fastest_spec), None)
+        run.progress_detail.clear()
+        if not fastest.converged:
+            return run.solution(False, fastest.status,
+                                f'{MinimumTime.name} stage of {self.name}: {fastest.message}',
+                                fastest.max_residual, 0.0, fastest.costates,
+                                fastest.trajectory)
+        days = self.spec.units.time_s / 86400.0
+        geometry = fastest.trajectory.geometry
+        fastest_days = float(fastest.trajectory.sample([geometry.kf])['t'][-1]) * days
+        run.stats['minimum_time'] = {
+            'time_of_flight_days': fastest_days,
+            'initial_mass_kg': self.spec.spacecraft.mass_kg,
+            'final_mass_kg': float(fastest.trajectory.sample([geometry.kf])['mass'][-1]
+                                   * self.spec.units.mass_kg),
+            'revolutions': end_conditions.revolutions(geometry, geometry.kf)}
+        requested = self.spec.time_of_flight_days
+        if requested < fastest_days:
+            flown = end_conditions.revolutions(geometry, geometry.kf)
+            return run.solution(False, 'infeasible', (
+                f'time_of_flight_days: {requested:g} days is infeasible: the fastest transfer '
+                f'takes {fastest_days:.2f} days ({flown:.2f} revolutions at full thrust); '
+                'raise time_of_flight_days or spacecraft.thrust_n'), fastest.max_residual,
+                0.0, fastest.costates, fastest.trajectory)
+        path = self._follow(run, fastest, max(PATH_SMOOTHING, self.spec.solver['final_smoothing']))
+        if path.converged or path.status in ('cancelled', 'time_budget'):
+            return path
+        # The path can end where the revolutions must change (docs/method.md, "The path in
+        # the flight time"): then the range comes from the power-limited search.
+        guided = self._guided_solve(run)
+        return path if guided is None else guided
 
     def _guided_solve(self, run):
         """
@@ -520,7 +575,7 @@ class ConstantThrust(contract.Problem):
         problem with the same end conditions is searched over revolutions
         (`revolution_search`), this problem solved over the range it returns at the fixed
         time, and its range then freed from there (`_warm_end`). None when a step does not
-        converge: the caller then solves from the guess.
+        converge.
         """
         guide = PowerLimited(self.spec).solve(run, None)
         if not guide.converged:
@@ -539,6 +594,84 @@ class ConstantThrust(contract.Problem):
                                     or solution.status in ('cancelled', 'time_budget')):
             return None
         return solution
+
+    def _from_neighbour(self, run, warm):
+        """
+        Solve a free range and longitude at a fixed time from a neighbour at another time.
+
+        The neighbour's restart costates (seven costates, K_f, l_t: a sweep's warm start)
+        solve its own flight time at solver.final_smoothing; its switches are smoothed back
+        to PATH_SMOOTHING there (eps multiplied by 10 per correction), and the flight time
+        is then continued from it like the path from the fastest transfer (`_follow`).
+        """
+        solver = self.spec.solver
+        eps_s_scale = solver['eps_s'] / solver['smoothing'] ** 2
+        eps, path_eps = solver['final_smoothing'], max(PATH_SMOOTHING, solver['final_smoothing'])
+        problem = run.problem(lambda spec: self._end_at(spec, eps, eps_s_scale))
+        conditions = problem.conditions
+        warm = np.asarray(warm, dtype=float)
+        z = conditions.join(warm[problem.free], warm[len(COSTATES)], warm[len(COSTATES) + 1])
+        try:
+            end = problem.terminal_state(z)
+        except integrators.IntegrationError as error:
+            result = end_conditions.start_failed(run, z, error)
+            return self._finish(run, result, problem, warm[:len(COSTATES)], 'warm_start')
+        conditions.time_of_flight = float(end.final[end.layout.states.index('t')])
+        while eps < path_eps * (1.0 - 1e-9):
+            eps = min(path_eps, eps / SHARPENING_FACTOR)
+            problem.set_stage(1.0, 0.0, eps, 0.0, eps_s_scale * eps ** 2, 0.0)
+            result = run.continue_stage('smooth_switches', problem, problem.system(z), z,
+                                        run.stage_end_tolerance(), set_up=1)
+            if not result.converged:
+                return self._finish(run, result, problem.solved(result.z),
+                                    problem.full_costates(conditions.split(result.z)[0]),
+                                    'smooth_switches')
+            z = result.z
+        costates, k_final, l_t = conditions.split(z)
+        return self._follow(run, np.concatenate([problem.full_costates(costates),
+                                                 [k_final, l_t]]), path_eps)
+
+    def _follow(self, run, start, eps):
+        """
+        Continue the flight time from `start` at the smoothing eps, sharpen, polish, finish.
+
+        :param start: the minimum-time Solution, or the unknowns of a neighbour (solving its
+            own flight time at eps).
+        """
+        solver = self.spec.solver
+        eps_s_scale = solver['eps_s'] / solver['smoothing'] ** 2
+        problem = run.problem(lambda spec: self._end_at(spec, eps, eps_s_scale))
+        if isinstance(start, np.ndarray):
+            start = problem.conditions.join(start[problem.free], start[len(COSTATES)],
+                                            start[len(COSTATES) + 1])
+        result = run.follow_flight_time(problem, start)
+        eps2 = solver['final_smoothing']
+        while result.converged and eps > eps2 * (1.0 + 1e-9):
+            eps = max(eps2, eps * SHARPENING_FACTOR)
+            problem.set_stage(1.0, 0.0, eps, 0.0, eps_s_scale * eps ** 2, 0.0)
+            result = run.continue_stage('sharpen_switches', problem, problem.system(result.z),
+                                        result.z, run.stage_end_tolerance(), set_up=1)
+        label = run.stages[-1]['stage']
+        if result.converged and run.polish:
+            fine = run.problem(self.end_shooting, coarse=False)
+            polished = run.continue_stage('polish', fine, fine.system(result.z, final=True),
+                                          result.z, None,
+                                          start=continuation.polish_start(result))
+            if polished.status == 'start_failed':  # the stage's Jacobian was too stale
+                polished = run.continue_stage('polish', fine, fine.system(result.z, final=True),
+                                              result.z, None)
+            result, problem, label = polished, fine, 'polish'
+        if result.converged:
+            result = end_conditions.check_range_minimum(run, problem.conditions, result)
+        problem = problem.solved(result.z)
+        costates = problem.full_costates(problem.conditions.split(result.z)[0])
+        return self._finish(run, result, problem, costates, label)
+
+    def _end_at(self, spec, eps, eps_s_scale):
+        """Return the end-conditions shooting function of `spec` at the smoothing eps."""
+        return ConstantThrustEnd(spec, costate_scale(spec), self.throttle_form(),
+                                 self.regularised,
+                                 (1.0, 0.0, eps, 0.0, eps_s_scale * eps ** 2, 0.0))
 
     def end_shooting(self, spec):
         """Return the ConstantThrustEnd (shooting function of the end conditions) for `spec`."""

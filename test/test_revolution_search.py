@@ -243,14 +243,14 @@ def mass_at_fixed_time_and_range(overrides, revolutions):
 
 
 @pytest.mark.slow
-def test_fuel_optimal_at_a_fixed_time_takes_its_revolutions_from_the_power_limited_search():
-    """Case C's data at 22.4 days: guided by the power-limited search, then freed locally."""
+def test_fuel_optimal_at_a_fixed_time_starts_from_the_searched_minimum_time_transfer():
+    """Case C's data at 22.4 days: from the minimum time over free revolutions (or guided)."""
     overrides = ['time_of_flight_days=22.4']
     solution = lc.solve(lc.load(SEED_C, overrides + FREE))
     assert solution.converged, solution.message
     summary = solution.summary()
     stages = [stage['stage'] for stage in summary['stages']]
-    assert revolution_search.STAGE in stages and stages[-1] == 'warm_start'
+    assert revolution_search.STAGE in stages and 'flight_time' in stages
     assert summary['time_of_flight_days'] == pytest.approx(22.4, rel=1e-10)
     assert summary['range_curvature'] < 0.0
     best = summary['final_mass_kg']
