@@ -529,9 +529,10 @@ class ConstantThrust(contract.Problem):
 
         The minimum-time transfer over free revolutions is solved first (a request below its
         flight time is refused as infeasible); the flight time is then continued from there
-        to the requested one at PATH_SMOOTHING (`solver.Run.follow_flight_time`), the
-        switches sharpened to solver.final_smoothing and the result polished
-        (docs/method.md, "The path in the flight time").
+        to the requested one at PATH_SMOOTHING, the range in proportion, and the revolutions
+        searched there (`solver.Run.follow_flight_time`), the switches sharpened to
+        solver.final_smoothing and the result polished (docs/method.md, "The path in the
+        flight time").
         """
         fastest_spec = dataclasses.replace(self.spec, problem=MinimumTime.name,
                                            time_of_flight_days=None)
@@ -562,8 +563,8 @@ class ConstantThrust(contract.Problem):
         path = self._follow(run, fastest, max(PATH_SMOOTHING, self.spec.solver['final_smoothing']))
         if path.converged or path.status in ('cancelled', 'time_budget'):
             return path
-        # The path can end where the revolutions must change (docs/method.md, "The path in
-        # the flight time"): then the range comes from the power-limited search.
+        # A step of the path failed (docs/method.md, "The path in the flight time"): the
+        # range then comes from the power-limited search.
         guided = self._guided_solve(run)
         return path if guided is None else guided
 

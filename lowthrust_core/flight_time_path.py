@@ -17,9 +17,11 @@ The problems reach this module through `solver.Run.follow_flight_time` (it sits 
 docs/architecture.md, "Layers").
 """
 
+import dataclasses
+
 import numpy as np
 
-from . import continuation, integrators
+from . import continuation, end_conditions, integrators
 
 STAGE = 'flight_time'
 """Label of the continuation in the flight time among the solve's stages."""
@@ -31,35 +33,48 @@ FIRST_STEP_DAYS = 0.25
 the touch point of S as soon as T leaves T_min."""
 
 
-class FlightTimeHomotopy:
+class TimeAndRange:
     """
-    The end conditions of a fixed-time shooting function with T moved by tau.
+    The fixed-range rows of a fixed-time, free-range shooting function, T and K_f moved by tau.
 
-    f(z, tau) = R(z; T(tau)) - (1 - tau) R(z_start; T_a), T(tau) = T_a + tau (T_b - T_a):
-    zero at z_start for tau = 0, the conditions at the requested time T_b at tau = 1. Only
-    the time row t(K_f) - T depends on T, so df/dtau = R(z_start; T_a) - (T_b - T_a) e_t.
+    f(c, tau) = R~(c, K(tau); T(tau)) - (1 - tau) R~(c_start, K_a; T_a), with
+    T(tau) = T_a + tau (T_b - T_a), the range in proportion, K(tau) - K0 = (K_a - K0)
+    T(tau)/T_a, R~ the terminal residual without its H row and c the unknowns without K_f:
+    zero at c_start for tau = 0. Only the time row depends on T explicitly, so
+    df/dtau = dR~/dK_f dK/dtau - (T_b - T_a) e_t + R~(c_start; T_a).
 
-    :param problem: a fixed-time shooting function (`shoot`, `terminal_residual`,
-        `conditions` with `time_of_flight`).
-    :param z_start: its unknowns at the start.
+    :param problem: a fixed-time, free-range shooting function (`shoot`,
+        `terminal_residual`, `conditions` with `time_of_flight`).
+    :param z_start: its unknowns at the start (K_f = K_a among them).
     :param t_a: flight time at tau = 0 (canonical).
     :param t_b: flight time at tau = 1 (canonical).
-    :param detail: dict updated with `time_of_flight_days` at every evaluation (the solve's
-        progress detail, `solver.Run.progress_detail`), or None.
+    :param detail: dict updated with `time_of_flight_days` and `revolutions` at every
+        evaluation (the solve's progress detail, `solver.Run.progress_detail`), or None.
     :param days: canonical time unit in days.
     """
 
     def __init__(self, problem, z_start, t_a, t_b, detail=None, days=1.0):
-        self.problem = problem
-        self.conditions = problem.conditions
+        conditions = problem.conditions
+        self.problem, self.conditions = problem, conditions
         self.t_a, self.t_b = float(t_a), float(t_b)
         self.detail, self.days = detail, days
-        self.size = len(z_start)
-        self.time_row = self.conditions.rows.index('t')
+        self.rows = [i for i, row in enumerate(conditions.rows)
+                     if row != end_conditions.HAMILTONIAN_ROW]
+        self.column = conditions.unknowns.index(end_conditions.K_FINAL)
+        self.k0 = conditions.geometry.k0
+        self.k_a = float(z_start[self.column])
+        self.start = np.delete(np.asarray(z_start, dtype=float), self.column)
+        self.size = len(self.start)
+        time_row = self.rows.index(conditions.rows.index('t'))
         self.at(0.0)
-        self.offset = problem.terminal_residual(np.asarray(z_start, dtype=float))
-        self.rate = self.offset.copy()
-        self.rate[self.time_row] -= self.t_b - self.t_a
+        self.offset = problem.terminal_residual(np.asarray(z_start, dtype=float))[self.rows]
+        self.explicit = -self.offset
+        self.explicit[time_row] += self.t_b - self.t_a
+        self.k_rate = (self.k_a - self.k0) * (self.t_b - self.t_a) / self.t_a
+
+    def k_final(self, tau):
+        """Return the range K_f [rad] at tau."""
+        return self.k0 + (self.k_a - self.k0) * (1.0 + tau * (self.t_b / self.t_a - 1.0))
 
     def at(self, tau):
         """Set the flight time of the conditions to T(tau); return it (canonical)."""
@@ -67,27 +82,36 @@ class FlightTimeHomotopy:
         self.conditions.time_of_flight = time
         if self.detail is not None:
             self.detail['time_of_flight_days'] = time * self.days
+            self.detail['revolutions'] = end_conditions.revolutions(self.conditions.geometry,
+                                                                    self.k_final(tau))
         return time
 
-    def __call__(self, z, tau):
+    def unknowns(self, c, tau):
+        """Return the free-range unknowns z of the reduced unknowns c at tau."""
+        return np.insert(c, self.column, self.k_final(tau))
+
+    def __call__(self, c, tau):
         # f is that of the propagation without variations, as in `residual`: the two differ
         # by about the corrector's tolerance on a long transfer, and a Newton iteration that
         # mixes them stalls there (docs/method.md, section 9, the walk's remark).
         self.at(tau)
         try:
-            jacobian = self.problem.shoot(z)[1]
-            value = self.problem.terminal_residual(z)
+            z = self.unknowns(c, tau)
+            jacobian = self.problem.shoot(z)[1][self.rows]
+            value = self.problem.terminal_residual(z)[self.rows]
         except integrators.IntegrationError:
             nan = np.full(self.size, np.nan)
             return nan, np.full((self.size, self.size), np.nan), nan
-        return value - (1.0 - tau) * self.offset, jacobian, self.rate.copy()
+        return (value - (1.0 - tau) * self.offset, np.delete(jacobian, self.column, axis=1),
+                jacobian[:, self.column] * self.k_rate - self.explicit)
 
-    def residual(self, z, tau):
+    def residual(self, c, tau):
         self.at(tau)
         try:
-            return self.problem.terminal_residual(z) - (1.0 - tau) * self.offset
+            value = self.problem.terminal_residual(self.unknowns(c, tau))[self.rows]
         except integrators.IntegrationError:
             return np.full(self.size, np.nan)
+        return value - (1.0 - tau) * self.offset
 
 
 def start_from_minimum_time(costates, switching, exhaust_velocity, thrust):
@@ -119,24 +143,32 @@ def follow(run, problem, z_start, t_a, t_b):
     """
     Continue a fixed-time, free-range shooting function from T = t_a to t_b (canonical).
 
+    The range moves in proportion to the time (`TimeAndRange`); the revolutions are then
+    searched at t_b (`solver.Run.search_revolutions`).
+
     :param run: the `solver.Run` (stages, budget, progress).
     :param problem: the fixed-time shooting function (coarse: continuation).
     :param z_start: its unknowns at t_a (a solution there, or near one: the offset of the
         homotopy takes up what is missing).
-    :return: the ContinuationResult at t_b (its conditions left at the time reached).
+    :return: the ContinuationResult at t_b (its conditions left at the time reached), in the
+        free-range unknowns.
     """
     days = run.spec.units.time_s / 86400.0
     try:
-        system = FlightTimeHomotopy(problem, z_start, t_a, t_b, run.progress_detail, days)
+        system = TimeAndRange(problem, z_start, t_a, t_b, run.progress_detail, days)
     except integrators.IntegrationError as error:
         status = run.interrupt.reason or 'start_failed'
         return continuation.ContinuationResult.failed(
             z_start, status, f'{status} before the first step ({error})')
     step = min(1.0, FIRST_STEP_DAYS / max(abs(t_b - t_a) * days, 1e-12))
-    result = run.continue_stage(STAGE, problem, system, z_start, run.stage_end_tolerance(),
-                                set_up=1, initial_step=max(step, run.spec.solver['min_step']))
+    result = run.continue_stage(STAGE, problem, system, system.start,
+                                run.stage_end_tolerance(), set_up=1,
+                                initial_step=max(step, run.spec.solver['min_step']))
     system.at(result.tau)
-    return result
+    result = dataclasses.replace(result, z=system.unknowns(result.z, result.tau))
+    if not result.converged:
+        return result
+    return run.search_revolutions(problem, result.z)
 
 
 def follow_from(run, problem, start):
