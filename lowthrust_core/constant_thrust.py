@@ -44,6 +44,14 @@ coast arcs open over a wider range of flight times than at solver.smoothing, in 
 SHARPENING_FACTOR = 0.1
 """Factor of the smoothing between two corrections of the sharpening after the continuation
 in the flight time (solver.smoothing down to solver.final_smoothing)."""
+SHARP_SMOOTHING = 1e-6
+"""Below this smoothing the corrections of the sharpening (and of a neighbour's smoothing
+back) propagate at SHARP_TOLERANCE instead of the continuation's tolerance."""
+SHARP_TOLERANCE = 1e-12
+"""Integrator tolerance of the corrections at a smoothing below SHARP_SMOOTHING (or the
+requested one when coarser): at 1e-10 the correction from eps = 1e-8 to 1e-9 of the GTO
+transfer in 65 days stalls (19 propagations with variational equations, 145 s), at 1e-12 it
+converges with 2 (16 s); docs/validation.md, "The cheapest transfer in a given time"."""
 S_LIMIT = 1e15
 """Upper bound of the regularised variable s: the event K(s) = Kf always comes first."""
 LM_INDEX = 6
@@ -608,7 +616,7 @@ class ConstantThrust(contract.Problem):
         solver = self.spec.solver
         eps_s_scale = solver['eps_s'] / solver['smoothing'] ** 2
         eps, path_eps = solver['final_smoothing'], max(PATH_SMOOTHING, solver['final_smoothing'])
-        problem = run.problem(lambda spec: self._end_at(spec, eps, eps_s_scale))
+        problem = self._sharpening_problem(run, eps, eps_s_scale)
         conditions = problem.conditions
         warm = np.asarray(warm, dtype=float)
         z = conditions.join(warm[problem.free], warm[len(COSTATES)], warm[len(COSTATES) + 1])
@@ -617,9 +625,14 @@ class ConstantThrust(contract.Problem):
         except integrators.IntegrationError as error:
             result = end_conditions.start_failed(run, z, error)
             return self._finish(run, result, problem, warm[:len(COSTATES)], 'warm_start')
-        conditions.time_of_flight = float(end.final[end.layout.states.index('t')])
+        own_time = float(end.final[end.layout.states.index('t')])
+        conditions.time_of_flight = own_time
         while eps < path_eps * (1.0 - 1e-9):
             eps = min(path_eps, eps / SHARPENING_FACTOR)
+            if problem.spec.solver['integrator_tolerance'] != self._sharpening_tolerance(run, eps):
+                problem = self._sharpening_problem(run, eps, eps_s_scale)
+                conditions = problem.conditions
+                conditions.time_of_flight = own_time
             problem.set_stage(1.0, 0.0, eps, 0.0, eps_s_scale * eps ** 2, 0.0)
             result = run.continue_stage('smooth_switches', problem, problem.system(z), z,
                                         run.stage_end_tolerance(), set_up=1)
@@ -649,6 +662,8 @@ class ConstantThrust(contract.Problem):
         eps2 = solver['final_smoothing']
         while result.converged and eps > eps2 * (1.0 + 1e-9):
             eps = max(eps2, eps * SHARPENING_FACTOR)
+            if problem.spec.solver['integrator_tolerance'] != self._sharpening_tolerance(run, eps):
+                problem = self._sharpening_problem(run, eps, eps_s_scale)
             problem.set_stage(1.0, 0.0, eps, 0.0, eps_s_scale * eps ** 2, 0.0)
             result = run.continue_stage('sharpen_switches', problem, problem.system(result.z),
                                         result.z, run.stage_end_tolerance(), set_up=1)
@@ -667,6 +682,19 @@ class ConstantThrust(contract.Problem):
         problem = problem.solved(result.z)
         costates = problem.full_costates(problem.conditions.split(result.z)[0])
         return self._finish(run, result, problem, costates, label)
+
+    def _sharpening_tolerance(self, run, eps):
+        """Integrator tolerance of a correction at the smoothing eps (SHARP_SMOOTHING)."""
+        coarse = run.coarse.solver['integrator_tolerance']
+        if eps < SHARP_SMOOTHING:
+            return min(coarse, max(SHARP_TOLERANCE, self.spec.solver['integrator_tolerance']))
+        return coarse
+
+    def _sharpening_problem(self, run, eps, eps_s_scale):
+        """Return the end-conditions shooting function at the smoothing eps, for corrections."""
+        tolerance = self._sharpening_tolerance(run, eps)
+        return run.problem(lambda spec: self._end_at(
+            spec.with_solver(integrator_tolerance=tolerance), eps, eps_s_scale))
 
     def _end_at(self, spec, eps, eps_s_scale):
         """Return the end-conditions shooting function of `spec` at the smoothing eps."""

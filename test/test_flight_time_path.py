@@ -107,8 +107,9 @@ def test_below_the_minimum_time_is_refused_and_above_it_the_path_converges():
     assert summary['final_mass_kg'] > fastest['final_mass_kg'] + 1.0
     assert summary['thrust_arc_count'] >= 2
     for offset in (-0.25, 0.25):
-        fixed = spec_of(**{**SHORT, 'angular_range': 'fixed'}, time_of_flight_days=days,
-                        revolutions=summary['revolutions'] + offset)
+        fixed = spec_of(**{**SHORT, 'angular_range': 'fixed',
+                           'revolutions': summary['revolutions'] + offset},
+                        time_of_flight_days=days)
         neighbour = lc.solve(fixed)
         assert neighbour.converged, neighbour.message
         assert neighbour.summary()['final_mass_kg'] <= summary['final_mass_kg'] + 1e-6
