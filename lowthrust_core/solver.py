@@ -265,7 +265,8 @@ class Run:
         if ratio is not None and ratio > 1.0:
             message += (f'; the power-limited rms acceleration is {ratio:.2f} times T/m0, so '
                         f'spacecraft.thrust_n may be too low for {binding_limit(spec)}')
-        elif spec.time_of_flight_days is not None and result.status == 'stalled':
+        elif (spec.time_of_flight_days is not None and result.status == 'stalled'
+              and 'minimum_time' not in self.stats):  # else the time is known feasible
             message += (f'; time_of_flight_days is fixed at {spec.time_of_flight_days:g} days: '
                         'if that is below the flight time of the fastest transfer (problem: '
                         'min_time), no transfer meets it')
