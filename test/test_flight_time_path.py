@@ -9,10 +9,11 @@ request above it converges, is certified, is heavier than the minimum-time trans
 fixed range a quarter revolution either side does better at the same time.
 """
 
+import json
 import re
 
 import lowthrust_core as lc
-from lowthrust_core import flight_time_path, problems, spec as spec_module
+from lowthrust_core import flight_time_path, problems, spec as spec_module, storage
 from lowthrust_core.constant_thrust import ConstantThrustEnd, final_path
 from lowthrust_core.power_limited import costate_scale
 import numpy as np
@@ -113,3 +114,42 @@ def test_below_the_minimum_time_is_refused_and_above_it_the_path_converges():
         neighbour = lc.solve(fixed)
         assert neighbour.converged, neighbour.message
         assert neighbour.summary()['final_mass_kg'] <= summary['final_mass_kg'] + 1e-6
+
+
+@pytest.mark.slow
+def test_a_cancel_in_the_flight_time_stage_reports_it_and_resumes(tmp_path):
+    """
+    Cancelled in the middle of `flight_time`: the stage and tau of the last progress line.
+
+    No quantity of another problem (the requested time marked fixed, the unreached mass
+    null); the saved directory holds the point reached (not zeros) and a warm start from it
+    converges at the requested time.
+    """
+    lines = []
+
+    def progress(tau, residual, step, stage, propagations, detail):
+        lines.append((stage, int(step), float(tau), detail.get('time_of_flight_days')))
+
+    def cancel():
+        return sum(line[0] == flight_time_path.STAGE for line in lines) >= 2
+
+    days = 6.3
+    solution = lc.solve(spec_of(**SHORT, time_of_flight_days=days), progress=progress,
+                        cancel=cancel)
+    assert solution.status == 'cancelled', solution.message
+    stage, step, tau, reached_days = lines[-1]
+    assert stage == flight_time_path.STAGE and reached_days < days
+    summary = solution.summary()
+    assert summary['reached'] == {'stage': stage, 'step': step, 'tau': tau}
+    assert solution.message.startswith(f'{stage} stage of fuel_optimal: ')
+    assert f'at tau = {tau:.6g} (step {step})' in solution.message
+    assert summary['time_of_flight_days'] == days and summary['time_of_flight_fixed'] is True
+    assert summary['final_mass_kg'] is None and summary['revolutions'] is None
+    directory = storage.save(solution, tmp_path / 'stopped')
+    restart = json.loads((directory / storage.COSTATES_FILE).read_text())
+    assert np.any(np.abs(restart['restart_costates'][:7]) > 1e-3)
+    resumed = lc.solve(spec_of(**SHORT, time_of_flight_days=days),
+                       initial_costates=restart['restart_costates'])
+    assert resumed.converged, resumed.message
+    assert resumed.summary()['time_of_flight_days'] == pytest.approx(days, rel=1e-9)
+    assert resumed.certificate['max_element_error'] <= 1e-6
