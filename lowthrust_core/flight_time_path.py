@@ -9,9 +9,11 @@ in the flight time"):
    its costates, scaled by the alpha* of `start_from_minimum_time`, with the time costate
    l_t = (1 - alpha*) T/c, solve the fuel-optimal conditions there, and their switching
    function S touches zero once;
-2. T then moves from T_min to the requested time (`FlightTimeHomotopy`) with the range and
-   the longitude free: coast arcs open one by one where S goes negative, each from a known
-   solution.
+2. T then moves from T_min to the requested time (`TimeAndRange`), the range in proportion
+   and the longitude free: coast arcs open one by one where S goes negative, each from a
+   known solution (the trough of the cost along the range that the minimum-time transfer
+   sits in soon stops being the cheapest, and then folds: the range is not left free);
+3. the revolutions are searched at the requested time (`solver.Run.search_revolutions`).
 
 The problems reach this module through `solver.Run.follow_flight_time` (it sits above them,
 docs/architecture.md, "Layers").
