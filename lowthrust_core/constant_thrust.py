@@ -44,14 +44,15 @@ coast arcs open over a wider range of flight times than at solver.smoothing, in 
 SHARPENING_FACTOR = 0.1
 """Factor of the smoothing between two corrections of the sharpening after the continuation
 in the flight time (solver.smoothing down to solver.final_smoothing)."""
-SHARP_SMOOTHING = 1e-6
+SHARP_SMOOTHING = 1e-5
 """Below this smoothing the corrections of the sharpening (and of a neighbour's smoothing
 back) propagate at SHARP_TOLERANCE instead of the continuation's tolerance."""
 SHARP_TOLERANCE = 1e-12
 """Integrator tolerance of the corrections at a smoothing below SHARP_SMOOTHING (or the
 requested one when coarser): at 1e-10 the correction from eps = 1e-8 to 1e-9 of the GTO
 transfer in 65 days stalls (19 propagations with variational equations, 145 s), at 1e-12 it
-converges with 2 (16 s); docs/validation.md, "The cheapest transfer in a given time"."""
+converges with 2 (16 s); docs/validation.md, "The cheapest transfer in a given time"
+(where the correction to 1e-6 at 1e-10 is measured too: hence SHARP_SMOOTHING 1e-5)."""
 S_LIMIT = 1e15
 """Upper bound of the regularised variable s: the event K(s) = Kf always comes first."""
 LM_INDEX = 6
