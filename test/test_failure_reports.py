@@ -18,6 +18,7 @@ import pathlib
 
 import lowthrust_core as lc
 from lowthrust_core import cli, integrators, storage
+from lowthrust_core import spec as spec_module
 import numpy as np
 import pytest
 
@@ -144,15 +145,22 @@ def test_a_cancel_in_the_middle_of_each_stage_reports_it_and_resumes(reference, 
 @pytest.mark.slow
 def test_a_time_budget_ending_in_each_stage_reports_where_it_stopped(reference):
     _, lines, middles = reference
+    lowest = spec_module.SOLVER_LIMITS['time_budget_s'][0]
+    stopped = 0
     for stage, index in middles[:-1]:
-        budget = lines[index].elapsed_s  # when the recorded solve made that step
+        budget = max(lines[index].elapsed_s, lowest)  # when the recorded solve made that step
         while True:  # a machine less loaded than at the recording may finish in time
             recorder = Recorder()
             spec = lc.load(CASE, OVERRIDES + [f'solver.time_budget_s={budget!r}'])
             solution = lc.solve(spec, progress=recorder)
+            if solution.converged and budget == lowest:
+                break  # the whole solve fits in the lowest budget: nothing to stop
             if not solution.converged:
+                stopped += 1
                 break
-            budget *= 0.5
+            budget = max(budget * 0.5, lowest)
+        if solution.converged:
+            continue
         if not recorder.lines:  # stopped before the first step of the solve
             assert solution.status == 'time_budget'
             assert 'before the first step' in solution.message
@@ -160,6 +168,7 @@ def test_a_time_budget_ending_in_each_stage_reports_where_it_stopped(reference):
         check_report(solution, recorder.lines, 'time_budget')
         assert 'solver.time_budget_s' in solution.message
         assert solution.stats['wall_time_s'] < budget + 5.0
+    assert stopped, 'no stage was stopped by a time budget'
 
 
 @pytest.mark.parametrize('overrides, limits', [
