@@ -1,11 +1,12 @@
 r"""
 GTO to GEO: pyqlaw's always-thrusting Q-law run and lowthrust's minimum time, in one process.
 
-Run from the repository root (pyqlaw is a benchmark-only dependency, docs/benchmarks.md):
+Run from the repository root with pyqlaw, a benchmark-only dependency, in a venv of its own
+that sees the project's packages (its sympy would slow heyoka's import in .venv; the
+commands: docs/benchmarks.md, "The search over revolutions"):
 
-    .venv/bin/pip install pyqlaw==0.2.3
-    .venv/bin/python bench/gto_vs_qlaw.py                  # guesses 60, 80, 100 and none
-    .venv/bin/python bench/gto_vs_qlaw.py --guesses 80 --repeats 2
+    PYTHONPATH=. /tmp/qlaw-venv/bin/python bench/gto_vs_qlaw.py  # guesses 60, 80, 100, none
+    PYTHONPATH=. /tmp/qlaw-venv/bin/python bench/gto_vs_qlaw.py --guesses 80 --repeats 2
 
 The data are config/transfers/gto_geo_mintime.yaml (pyqlaw's GTO-to-GEO example: 1000 kg,
 0.45 N, exhaust velocity 14.72 km/s = Isp 1500.5124 s x 9.81 m/s^2). pyqlaw runs its Q-law
