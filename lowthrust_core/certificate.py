@@ -159,19 +159,18 @@ def _rtn_to_inertial(r, v, a_rtn):
 
 def _gravity_rhs(perturbations):
     """Coast right-hand side: two-body gravity plus the accelerations [(force, values)]."""
+    # Sorted out once, not at each of DOP853's evaluations: (inertial formula, values, in t).
+    accelerations = [(force.inertial, values, force.time_dependent)
+                     for force, values in perturbations if force.kind == 'acceleration']
+
     def rhs(t, y):
         r = y[:3]
         r_norm = math.sqrt(r @ r)
         rates = np.zeros_like(y)
         rates[:3] = y[3:6]
         rates[3:6] = -r / r_norm ** 3
-        for force, values in perturbations:
-            if force.kind != 'acceleration':
-                continue
-            if force.time_dependent:
-                rates[3:6] += force.inertial(r, values, t)
-            else:
-                rates[3:6] += force.inertial(r, values)
+        for inertial, values, in_time in accelerations:
+            rates[3:6] += inertial(r, values, t) if in_time else inertial(r, values)
         return rates
     return rhs
 
