@@ -628,7 +628,7 @@ class ConstantThrust(contract.Problem):
             system = problem.system(z)
         except integrators.IntegrationError:
             return None
-        result = run.continue_stage('warm_start', problem, system, z, None, set_up=1)
+        result = run.continue_stage('warm_start', problem, system, z, None)
         if not result.converged and result.status not in ('cancelled', 'time_budget'):
             return None
         if result.converged and conditions.free_range:

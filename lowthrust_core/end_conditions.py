@@ -202,17 +202,24 @@ class ResidualHomotopy:
     :param residual_only: callable z -> R (cheaper), same failures.
     :param z_start: the start (a solution of the paper's problem, extended).
     :param final: True for a Newton polish on R(z) = 0 alone (no tau).
+
+    The propagation that gives R(z_start) also serves the first evaluation when it is at
+    z_start (a continuation's start): no propagation is made twice, so a stage on this
+    system counts no set-up propagation.
     """
 
     def __init__(self, shoot, residual_only, z_start, final=False):
         self.shoot = shoot
         self.residual_only = residual_only
         self.size = len(z_start)
-        self.start = np.zeros(self.size) if final else shoot(z_start)[0]
+        self.first = None if final else (np.array(z_start, dtype=float), *shoot(z_start))
+        self.start = np.zeros(self.size) if final else self.first[1]
 
     def __call__(self, z, tau):
+        first, self.first = self.first, None
         try:
-            value, jacobian = self.shoot(z)
+            value, jacobian = (first[1:] if first is not None and np.array_equal(first[0], z)
+                               else self.shoot(z))
         except integrators.IntegrationError:
             nan = np.full(self.size, np.nan)
             return nan, np.full((self.size, self.size), np.nan), nan
@@ -299,8 +306,7 @@ def free_end_stage(run, factory, start):
             system = problem.system(z0)
         except integrators.IntegrationError as error:
             return start_failed(run, z0, error), problem, start
-        result = run.continue_stage(STAGE, problem, system, z0, run.stage_end_tolerance(),
-                                    set_up=1)
+        result = run.continue_stage(STAGE, problem, system, z0, run.stage_end_tolerance())
     for smoothing in smoothings[1:]:
         if not result.converged:
             break
@@ -310,7 +316,7 @@ def free_end_stage(run, factory, start):
         except integrators.IntegrationError as error:
             return start_failed(run, result.z, error), problem, conditions.split(result.z)[0]
         result = run.continue_stage('sharpen_eclipses', problem, system, result.z,
-                                    run.stage_end_tolerance(), set_up=1)
+                                    run.stage_end_tolerance())
     if result.converged and run.polish:
         problem = run.problem(factory, coarse=False)
         result = run.continue_stage('polish', problem, problem.system(result.z, final=True),

@@ -131,17 +131,27 @@ def initial_values(geometry, costates, **more):
 
 
 class _TargetHomotopy:
-    """The power-limited continuation system of `PowerLimitedProblem.homotopy`."""
+    """
+    The power-limited continuation system of `PowerLimitedProblem.homotopy`.
+
+    The propagation that gives y(z_start) also serves the first evaluation when it is at
+    z_start (the continuation's start), so a stage on this system counts no set-up
+    propagation.
+    """
 
     def __init__(self, problem, z_start):
         self.problem = problem
         target = problem.geometry.xf[problem.geometry.free]
-        self.y_start = target if z_start is None else problem.shoot(z_start)[0]
+        self.first = (None if z_start is None
+                      else (np.array(z_start, dtype=float), *problem.shoot(z_start)))
+        self.y_start = target if z_start is None else self.first[1]
         self.delta = target - self.y_start
 
     def __call__(self, z, tau):
+        first, self.first = self.first, None
         try:
-            y, jac = self.problem.shoot(z)
+            y, jac = (first[1:] if first is not None and np.array_equal(first[0], z)
+                      else self.problem.shoot(z))
         except integrators.IntegrationError:
             nan = np.full(len(z), np.nan)
             return nan, np.full((len(z), len(z)), np.nan), -self.delta
@@ -423,7 +433,7 @@ class PowerLimited(contract.Problem):
         except integrators.IntegrationError as error:
             return end_conditions.start_failed(run, z0, error), problem.full_costates(z0)
         result = run.continue_stage('power_limited', problem, system, z0,
-                                    run.stage_end_tolerance(), set_up=1)
+                                    run.stage_end_tolerance())
         if result.converged and run.polish and final:
             problem = run.problem(PowerLimitedProblem, coarse=False)
             result = run.continue_stage('polish', problem, problem.fixed_target(), result.z,

@@ -17,17 +17,25 @@ whichever is nearest its start. So the search (docs/method.md, section 9):
 1. frees the final longitude at that range (a residual homotopy on the rows of a fixed
    range);
 2. follows the trend (`_Search.approach`): the family of fixed ranges with a free longitude
-   (`RangeWalk`) sampled a whole number of revolutions apart (the same phase of the
-   ripple), expanding from the start and then narrowing by parabolic steps until the lowest
-   sample has samples at most two revolutions either side;
-3. walks from there in steps of STEP_REVOLUTIONS each way; where H~ changes from positive
-   to negative with increasing K_f there is a trough, located by regula falsi on H~ unless
-   the tangents of the cost at the step's ends show that it cannot be the lowest;
+   (`RangeWalk`) sampled at whole revolution counts (the same phase of the ripple; the
+   first move goes from the start to the nearest whole count, so that the ranges solved
+   from there on do not depend on the start's phase), expanding from the start and then
+   narrowing by parabolic steps until the lowest sample has samples at most two
+   revolutions either side;
+3. walks from there in steps of STEP_REVOLUTIONS each way (on the quarter revolutions: a
+   move to a range already solved returns that point); where H~ changes from positive to
+   negative with increasing K_f there is a trough, bracketed by the step;
 4. goes first towards the lower of the trend's samples beside its start, then the other
    way, each until WINDOW_REVOLUTIONS past the lowest point met (or where the family ends:
    a step that fails, a range below one step or above limits.MAX_REVOLUTIONS);
-5. solves the lowest trough on the free-range conditions (the next lowest when its solution
-   leaves the bracket or is not a minimum) and returns it.
+5. locates the troughs bracketed (regula falsi on H~) in the order of their lower bounds
+   from the tangents of the cost at the step's ends, passing over those whose bound shows
+   that they cannot be the lowest located; solves the lowest on the free-range conditions
+   (the next lowest when its solution leaves the bracket or is not a minimum) and returns
+   it.
+Each move is a Newton correction at the new range from the unknowns interpolated (or
+extrapolated) linearly in K_f between the two nearest points solved, with the Jacobian of the
+point it moves from, or, when that fails, a continuation in K_f from that point.
 The answer is the lowest trough within WINDOW_REVOLUTIONS either way of the lowest point
 met: the global one when the ripple rides on a trend with one minimum, as
 in Fig. 1.
@@ -49,6 +57,12 @@ STEP_REVOLUTIONS = 0.25
 """Step of the walk along the range [revolutions]: four points per period of the ripple."""
 TROUGH_BRACKET_REVOLUTIONS = STEP_REVOLUTIONS / 16.0
 """Width below which a bracket of a trough is solved without narrowing it [revolutions]."""
+PREDICTION_REVOLUTIONS = 1.25
+"""A walk's move starts from the unknowns interpolated (or extrapolated) in K_f between the
+two nearest points of the family within this of its range [revolutions]."""
+SAME_RANGE_RAD = 1e-9
+"""A move to within this of a range already solved returns that point [rad]: the walk's
+quarter revolutions meet the trend's samples, a whole number of revolutions apart."""
 TROUGH_FLATNESS = 1e-3
 """The regula falsi of a trough stops at a point whose |H~| is below this fraction of the
 smaller |H~| at the bracket's first ends (the free-range Newton iteration from there takes
@@ -151,7 +165,7 @@ class RangeWalk:
     :param k_b: the range reached at tau = 1 [rad].
     """
 
-    def __init__(self, problem, z_start, k_b, homotopy=False):
+    def __init__(self, problem, z_start, k_b, homotopy=False, end=None):
         conditions = problem.conditions
         self.problem = problem
         self.rows = [i for i, row in enumerate(conditions.rows)
@@ -160,13 +174,17 @@ class RangeWalk:
         self.k_a, self.k_b = float(z_start[self.column]), float(k_b)
         self.start = np.delete(np.asarray(z_start, dtype=float), self.column)
         self.size = len(self.start)
-        self.offset = (problem.terminal_residual(z_start)[self.rows] if homotopy
-                       else np.zeros(self.size))
         self.k_rate = None
         """dR~/dK_f at the last evaluation with variations (None before the first)."""
-        self.last = None
+        self.reused = 0
+        """Evaluations of R~ read from `end` instead of propagated (not counted)."""
+        self.last = None if end is None else (np.asarray(z_start, dtype=float), end)
         """(z, EndState) of the last propagation without variations: the point's H~ and cost
-        at the end of a walk are read from it, not propagated again."""
+        at the end of a walk are read from it, not propagated again; at the start, `end`
+        (the EndState at z_start, when known) or the offset's propagation saves the check
+        of the start."""
+        self.offset = (self._terminal_rows(np.asarray(z_start, dtype=float)) if homotopy
+                       else np.zeros(self.size))
 
     def end_state(self, z):
         """Return the EndState of the last propagation if it was at z, else None."""
@@ -176,8 +194,10 @@ class RangeWalk:
 
     def _terminal_rows(self, z):
         """Fixed-range rows of R at z, from the propagation without variations."""
-        end = self.problem.terminal_state(z)
-        self.last = (z, end)
+        end = self.end_state(z)
+        if end is None:
+            end = self.problem.terminal_state(z)
+            self.last = (z, end)
         return self.problem.conditions.values(end)[0][self.rows]
 
     def unknowns(self, c, tau):
@@ -202,8 +222,10 @@ class RangeWalk:
                 self.k_rate * (self.k_b - self.k_a) + self.offset)
 
     def residual(self, c, tau):
+        z = self.unknowns(c, tau)
+        self.reused += self.end_state(z) is not None
         try:
-            value = self._terminal_rows(self.unknowns(c, tau))
+            value = self._terminal_rows(z)
         except integrators.IntegrationError:
             return np.full(self.size, np.nan)
         return value - (1.0 - tau) * self.offset
@@ -223,6 +245,9 @@ class Point:
     """For a point of the walk: dR~/dK_f, valid near it."""
     bracket: tuple = None
     """For a trough's candidate: the K_f [rad] of the bracket's ends, H~ > 0 > H~."""
+    end: object = None
+    """The EndState at z of the propagation without variations (a walk from here starts
+    from its fixed-range rows instead of propagating them again)."""
 
     def start(self, k_final):
         """Start (df/dc, df/dtau) of a walk from here to k_final [rad], or None."""
@@ -256,6 +281,10 @@ class _Search:
         self.best = None
         """The lowest point met (a trough or a point of the walk), for the progress."""
         self.walk_steps = 0
+        self.family = []
+        self.brackets = []
+        """(low, high) points of the walks with H~ > 0 > H~: a trough between them."""
+        """The points of the family met (`known`), for the predictions of the walk."""
         units = run.spec.units
         if 'l_m' in self.conditions.unknowns:
             self.cost_name, self.cost_scale = 'final_mass_kg', -units.mass_kg
@@ -302,6 +331,7 @@ class _Search:
                                          initial_step=1.0 if whole else None)
         if isinstance(system, RangeWalk):  # back to the free-range unknowns
             result = dataclasses.replace(result, z=system.unknowns(result.z, result.tau))
+            self.run.stats['residual_propagations'] -= system.reused
         self.count(before)
         if result.status in ('cancelled', 'time_budget'):
             raise _Stop(result)
@@ -338,7 +368,7 @@ class _Search:
         self.walked = [min(self.walked[0], k_final), max(self.walked[1], k_final)]
         point = Point(np.asarray(z, dtype=float), k_final,
                       float(self.conditions.values(end)[0][self.h_row]),
-                      self.conditions.cost(end), **more)
+                      self.conditions.cost(end), end=end, **more)
         if self.best is None or point.cost < self.best.cost:
             self.best = point
         self.walk_steps += 1
@@ -361,8 +391,9 @@ class _Search:
         except integrators.IntegrationError as error:
             raise _Stop(end_conditions.start_failed(self.run, z0, error)) from None
         result = self.stage(walk, walk.start, whole=False)
-        origin = (self.point(result.z, walk.end_state(result.z), jacobian=result.jacobian,
-                             k_rate=walk.k_rate) if result.converged else None)
+        origin = (self.known(self.point(result.z, walk.end_state(result.z),
+                                        jacobian=result.jacobian, k_rate=walk.k_rate))
+                  if result.converged else None)
         if origin is None:
             raise _Stop(result if not result.converged else dataclasses.replace(
                 result, converged=False, status='stalled',
@@ -373,17 +404,58 @@ class _Search:
         """
         Walk from `here` to the range k_final [rad]; None where the family ends.
 
-        The walk starts from the Jacobian of the last (quasi-Newton updates of it, and the
-        rate in K_f of the last evaluation with variations): most steps need none.
+        A range already solved returns its point. Otherwise a Newton correction at k_final
+        from the unknowns `predict`ed there, or, when there is no prediction or it fails, a
+        continuation in K_f from `here`; both start from the Jacobian of `here` (quasi-Newton
+        updates of it, and the rate in K_f of the last evaluation with variations): most
+        moves need no evaluation with variations. The first evaluation of the
+        continuation, at `here`, is read from its EndState.
         """
         if not self.k_limits[0] <= k_final <= self.k_limits[1]:
             return None
-        walk = RangeWalk(self.problem, here.z, k_final)
+        for point in self.family:
+            if abs(point.k_final - k_final) <= SAME_RANGE_RAD:
+                return point
+        guess = self.predict(k_final)
+        if guess is not None and here.jacobian is not None:
+            walk = RangeWalk(self.problem, guess, k_final)
+            result = self.stage(walk, walk.start, (here.jacobian, np.zeros(walk.size)), k_final)
+            if result.converged:
+                return self.known(self.point(
+                    result.z, walk.end_state(result.z), jacobian=result.jacobian,
+                    k_rate=here.k_rate if walk.k_rate is None else walk.k_rate))
+        walk = RangeWalk(self.problem, here.z, k_final, end=here.end)
         result = self.stage(walk, walk.start, here.start(k_final), k_final)
         if not result.converged:
             return None
-        return self.point(result.z, walk.end_state(result.z), jacobian=result.jacobian,
-                          k_rate=here.k_rate if walk.k_rate is None else walk.k_rate)
+        return self.known(self.point(result.z, walk.end_state(result.z),
+                                     jacobian=result.jacobian,
+                                     k_rate=here.k_rate if walk.k_rate is None else walk.k_rate))
+
+    def known(self, point):
+        """Keep a point of the family for the predictions (`predict`); return it."""
+        if point is not None:
+            self.family.append(point)
+        return point
+
+    def predict(self, k_final):
+        """Unknowns at k_final interpolated from the nearest points of the family, or None."""
+        reach = 2.0 * math.pi * PREDICTION_REVOLUTIONS
+        picks = []
+        for point in sorted(self.family, key=lambda p: abs(p.k_final - k_final)):
+            if abs(point.k_final - k_final) > reach or len(picks) == 2:
+                break
+            if all(abs(point.k_final - q.k_final) > 1e-9 for q in picks):
+                picks.append(point)
+        if len(picks) < 2:
+            return None
+        ks = [p.k_final for p in picks]
+        z = np.zeros_like(picks[0].z)
+        for i, p in enumerate(picks):
+            w = np.prod([(k_final - ks[j]) / (ks[i] - ks[j]) for j in range(len(ks)) if j != i])
+            z = z + w * p.z
+        z[self.conditions.unknowns.index(end_conditions.K_FINAL)] = k_final
+        return z
 
     def approach(self, origin):
         """
@@ -398,13 +470,16 @@ class _Search:
         of its neighbours, where the walk goes first.
         """
         period = 2.0 * math.pi
-        samples = {0: origin}
+        anchor = self.conditions.geometry.k0 + period * round(self.revolutions(origin.k_final))
+        samples = {0: self.move(origin, anchor)}
+        if samples[0] is None:
+            samples[0], anchor = origin, origin.k_final
 
         def sample(j):
             if j not in samples:
                 known = [i for i, p in samples.items() if p is not None]
                 nearest = min(known, key=lambda i: (abs(i - j), samples[i].cost))
-                samples[j] = self.move(samples[nearest], origin.k_final + j * period)
+                samples[j] = self.move(samples[nearest], anchor + j * period)
             return samples[j]
 
         def cost(j):
@@ -448,24 +523,45 @@ class _Search:
         downhill = min(either, key=lambda j: (cost(j), j))
         return samples[best], 1 if downhill > best else -1
 
-    def can_be_lowest(self, low, high):
+    def lower_bound(self, low, high):
         """
-        Tell whether a trough in [low, high] may be lower than the lowest located so far.
+        Return a lower bound of the cost in [low, high] (H~ > 0 > H~), or -inf.
 
         Where c is convex between the two points it lies above both tangents (slopes
-        c' = -slope_scale H~), so its minimum is at least their value where they meet; a
-        trough whose bound exceeds the lowest trough's cost cannot be the lowest. When the
-        tangents meet outside the step (c not convex there), it may.
+        c' = -slope_scale H~), so its minimum is at least their value where they meet. When
+        the tangents meet outside the step (c not convex there), there is no bound: -inf.
         """
-        if not self.troughs:
-            return True
         a, b = low.k_final, high.k_final
         slope_a, slope_b = -self.slope_scale * low.h, -self.slope_scale * high.h
         meet = (high.cost - low.cost + slope_a * a - slope_b * b) / (slope_a - slope_b)
         if not a <= meet <= b:
-            return True
-        bound = low.cost + slope_a * (meet - a)
-        return bound < min(trough.cost for trough in self.troughs)
+            return -math.inf
+        return low.cost + slope_a * (meet - a)
+
+    def can_be_lowest(self, low, high):
+        """
+        Tell whether a trough in [low, high] may be lower than the lowest located so far.
+
+        A trough whose `lower_bound` exceeds the lowest located trough's cost cannot be the
+        lowest.
+        """
+        return not self.troughs or self.lower_bound(low, high) < min(
+            trough.cost for trough in self.troughs)
+
+    def locate_troughs(self):
+        """
+        Locate the troughs the walks bracketed that can be the lowest (module docstring, 5).
+
+        In the order of their lower bounds (the most promising first), so that the lowest
+        trough is located early and the others are passed over by their bounds.
+        """
+        def promise(pair):
+            return self.lower_bound(*pair), min(point.cost for point in pair)
+        for low, high in sorted(self.brackets, key=promise):
+            if self.can_be_lowest(low, high):
+                self.trough(low, high)
+            else:
+                self.skipped += 1
 
     def trough(self, low, high):
         """
@@ -517,7 +613,7 @@ class _Search:
             system = self.problem.system(candidate.z)
         except integrators.IntegrationError:
             return None
-        result = self.stage(system, candidate.z, set_up=1)
+        result = self.stage(system, candidate.z)
         if not result.converged:
             return None
         k_final = self.conditions.split(result.z)[1]
@@ -543,9 +639,10 @@ class _Search:
         """
         Walk one way from the origin until WINDOW_REVOLUTIONS past the lowest point met.
 
-        The lowest point met by the whole search (`best`: a point of the walk, a sample of
-        the trend or a trough's point), so that a walk that starts beside a lower point met
-        the other way stops WINDOW_REVOLUTIONS past that point (module docstring, 4).
+        The lowest point met by the whole search (`best`: a point of the walk or a sample
+        of the trend), so that a walk that starts beside a lower point met the other way
+        stops WINDOW_REVOLUTIONS past that point (module docstring, 4). The steps where H~
+        changes from positive to negative are kept in `brackets` (`locate_troughs`).
         """
         here = origin
         window = 2.0 * math.pi * WINDOW_REVOLUTIONS
@@ -555,10 +652,8 @@ class _Search:
             if after is None:
                 return
             low, high = sorted((here, after), key=lambda point: point.k_final)
-            if low.h > 0.0 > high.h and not self.can_be_lowest(low, high):
-                self.skipped += 1
-            elif low.h > 0.0 > high.h:
-                self.trough(low, high)
+            if low.h > 0.0 > high.h:
+                self.brackets.append((low, high))
             here = after
 
     def record(self, result):
@@ -605,9 +700,10 @@ def search(run, problem, z0):
         centre, first = walker.approach(origin)
         for direction in (first, -first):
             walker.walk(centre, direction)
+        walker.locate_troughs()
         result = walker.lowest_trough()
         if result is None:
-            result = walker.stage(problem.system(centre.z), centre.z, set_up=1)
+            result = walker.stage(problem.system(centre.z), centre.z)
     except _Stop as stop:
         result = stop.result
     walker.record(result)

@@ -17,7 +17,7 @@ import lowthrust_core as lc
 from lowthrust_core import (certificate, end_conditions, problems, revolution_search, solver,
                             spec as spec_module)
 from lowthrust_core.constant_thrust import ConstantThrustEnd, final_path
-from lowthrust_core.power_limited import costate_scale, PowerLimitedEnd
+from lowthrust_core.power_limited import costate_scale, PowerLimitedEnd, PowerLimitedProblem
 import numpy as np
 from numpy.testing import assert_allclose
 import pytest
@@ -50,6 +50,31 @@ def test_the_counters_of_a_solve_are_the_sums_over_its_stages(path, overrides):
     solution = lc.solve(lc.load(path, overrides), certify=False)
     assert solution.converged, solution.message
     assert_counters_add_up(solution.stats)
+
+
+@pytest.mark.parametrize('shooting_class, overrides', [
+    (PowerLimitedProblem, []), (PowerLimitedEnd, ['final_longitude=free'])])
+def test_no_propagation_with_variations_is_made_twice_at_the_same_unknowns(
+        monkeypatch, shooting_class, overrides):
+    """
+    A homotopy's start shoots once (its offset and its first evaluation), and is counted so.
+
+    The power-limited homotopy from zero costates (case A), then the residual homotopy that
+    frees the final longitude: every propagation with variational equations of a shooting
+    function is at other unknowns, and the solve's counter is their number.
+    """
+    made = []
+    original = shooting_class.shoot
+
+    def shoot(self, z):
+        made.append((id(self), np.asarray(z, dtype=float).tobytes()))
+        return original(self, z)
+    monkeypatch.setattr(shooting_class, 'shoot', shoot)
+    solution = lc.solve(lc.load(SEED_A, overrides), certify=False)
+    assert solution.converged, solution.message
+    assert made and len(set(made)) == len(made)
+    if shooting_class is PowerLimitedProblem:
+        assert solution.stats['propagations'] == len(made)
 
 
 def shooting(revolutions=1.5):
@@ -292,3 +317,27 @@ def test_the_start_of_a_minimum_time_search_does_not_depend_on_the_guess():
     assert picks[2] == pytest.approx(picks[1], rel=2e-3)
     # Within 3.5 % of the optimum at 71.75 revolutions (test_fig1_... below).
     assert picks[0] == pytest.approx(71.75, rel=0.035)
+
+
+@pytest.mark.slow
+def test_the_ranges_searched_do_not_depend_on_the_phase_of_the_start():
+    """
+    From 20 and 20.3 revolutions (case A at a fixed time) the same quarter revolutions.
+
+    The trend's samples lie on whole revolution counts and the walk on quarter ones, so both
+    searches bracket the same troughs and return the same answer.
+    """
+    found = []
+    for guess in (20.0, 20.3):
+        solution = lc.solve(lc.load(SEED_A, TIMED + FREE + [f'revolutions={guess!r}']),
+                            certify=False)
+        assert solution.converged, solution.message
+        found.append((solution.summary(), solution.stats[revolution_search.STAGE]))
+    (first, walk), (second, other) = found
+    ends = np.array(walk['walked_revolutions'])
+    assert_allclose(ends * 4.0, np.round(ends * 4.0), atol=1e-9)
+    assert_allclose(other['walked_revolutions'], ends, atol=1e-9)
+    assert [row['revolutions'] for row in other['minima']] == pytest.approx(
+        [row['revolutions'] for row in walk['minima']], abs=1e-6)
+    assert second['energy_cost_m2_s3'] == pytest.approx(first['energy_cost_m2_s3'], rel=1e-9)
+    assert second['revolutions'] == pytest.approx(first['revolutions'], abs=1e-9)
