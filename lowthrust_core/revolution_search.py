@@ -11,9 +11,10 @@ whichever is nearest its start. So the search (docs/method.md, section 9):
 
 0. picks its start before the problem runs (`start_revolutions`): for minimum time the
    range where the power-limited transfer's rms acceleration is START_RATIO times T/m0
-   (one power-limited solve at the guess: that ratio falls as 1/N), so that a guess too
-   short for the thrust moves to a feasible range; otherwise the guess, or an averaged
-   estimate without one (`averaged_revolutions`);
+   (one power-limited solve at the guess, or at SCREEN_REVOLUTIONS if shorter: that ratio
+   falls as 1/N), so that a guess too short for the thrust moves to a feasible range;
+   otherwise the guess; without one, an averaged estimate (`averaged_revolutions`) stands
+   for the guess;
 1. frees the final longitude at that range (a residual homotopy on the rows of a fixed
    range);
 2. follows the trend (`_Search.approach`): the family of fixed ranges with a free longitude
@@ -80,10 +81,14 @@ TREND_BRACKET_REVOLUTIONS = 2
 past the lowest point it sees)."""
 TREND_SAMPLES = 16
 """Samples of the trend at most (a trend with one minimum needs a handful)."""
-START_RATIO = 0.916
-"""rms acceleration of the power-limited transfer over T/m0 at the minimum-time optimum:
-0.886 on the Fig. 1 data (71.75 rev), 0.947 on the GTO-to-GEO data (79.65 rev); their
-geometric mean (docs/method.md, section 9)."""
+SCREEN_REVOLUTIONS = 20.0
+"""Longest range the start's power-limited solve flies [revolutions]: N r(N) (r its rms
+acceleration over T/m0) is constant to 0.5 % from 20 to 80 revolutions, and 20 revolutions
+solve in a third of the time of 80 (docs/method.md, section 9)."""
+START_RATIO = 0.914
+"""N r(N) at N = SCREEN_REVOLUTIONS over the minimum-time optimum's revolutions: 0.883 on
+the Fig. 1 data (71.75 rev), 0.946 on the GTO-to-GEO data (79.65 rev); their geometric mean
+(docs/method.md, section 9)."""
 
 
 def picks_start(spec):
@@ -140,13 +145,15 @@ def start_revolutions(run):
     if not problems.get(spec.problem).minimises_time:
         record['start_revolutions'] = start
         return start
-    at = dataclasses.replace(spec, revolutions=float(start))
+    screened = min(start, SCREEN_REVOLUTIONS)
+    record['screen_revolutions'] = screened
+    at = dataclasses.replace(spec, revolutions=float(screened))
     step = run.step(at)
     result, costates = PowerLimited(at).solve_stage(step, None, final=False)
     if result.converged:
         ratio, _ = thrust_screen(at, PowerLimited(at).trajectory(costates))
         record['thrust_ratio'] = ratio
-        start = _clamp(start * ratio / START_RATIO)
+        start = _clamp(screened * ratio / START_RATIO)
     record['start_revolutions'] = start
     return start
 

@@ -297,26 +297,29 @@ def test_revolutions_are_optional_only_with_both_ends_free():
 
 def test_the_start_of_a_minimum_time_search_does_not_depend_on_the_guess():
     """
-    N r(N) is constant (docs/method.md, section 9): the start is the same from 60 and 80.
+    N r(N) is constant (docs/method.md, section 9): the start is the same from 15 and 60.
 
-    Each start is one power-limited solve at the guess; the estimate without a guess is the
-    averaged one, and the picks are reported in the stats.
+    Each start is one power-limited solve at the guess, or at SCREEN_REVOLUTIONS if shorter
+    (from 60 and without a guess: the averaged estimate stands for it), and the picks are
+    reported in the stats.
     """
     picks = []
-    for guess in (60.0, 80.0, None):
+    for guess in (15.0, 60.0, None):
         spec = lc.load(SEED_MT, FREE + [f'revolutions={"null" if guess is None else guess}'])
         run = solver.Run(spec, None, None)
         picks.append(revolution_search.start_revolutions(run))
         record = run.stats['revolution_start']
         assert record['guess_revolutions'] == guess
         assert record['start_revolutions'] == picks[-1]
-        assert record['thrust_ratio'] * (guess or record['averaged_revolutions']) == \
+        assert record['screen_revolutions'] == min(guess or record['averaged_revolutions'],
+                                                   revolution_search.SCREEN_REVOLUTIONS)
+        assert record['thrust_ratio'] * record['screen_revolutions'] == \
             pytest.approx(picks[-1] * revolution_search.START_RATIO, rel=1e-12)
         assert_counters_add_up(run.finish())
-    assert picks[0] == pytest.approx(picks[1], rel=2e-3)
-    assert picks[2] == pytest.approx(picks[1], rel=2e-3)
+    assert picks[0] == pytest.approx(picks[1], rel=5e-3)
+    assert picks[2] == picks[1]
     # Within 3.5 % of the optimum at 71.75 revolutions (test_fig1_... below).
-    assert picks[0] == pytest.approx(71.75, rel=0.035)
+    assert picks[1] == pytest.approx(71.75, rel=0.035)
 
 
 @pytest.mark.slow
