@@ -579,7 +579,8 @@ class _Search:
         smaller end's or the bracket is TROUGH_BRACKET_REVOLUTIONS wide. The point of
         smallest |H~| is kept with its bracket (`bracket`); only the lowest is solved on the
         free-range conditions (`solve_trough`). Its cost is that of the trough to second
-        order in the distance.
+        order in the distance. None when a move fails, or when the narrowed bracket shows
+        that the trough cannot be the lowest (`can_be_lowest`: counted as skipped).
         """
         width = 2.0 * math.pi * TROUGH_BRACKET_REVOLUTIONS
         flat = TROUGH_FLATNESS * min(abs(low.h), abs(high.h))
@@ -603,6 +604,9 @@ class _Search:
                 kept = kept - 1 if kept < 0 else -1
                 if kept < -1:
                     h_low *= 0.5
+            if not self.can_be_lowest(low, high):
+                self.skipped += 1
+                return None
         candidate = low if abs(low.h) < abs(high.h) else high
         candidate = dataclasses.replace(candidate, bracket=(low.k_final, high.k_final))
         self.troughs.append(candidate)
