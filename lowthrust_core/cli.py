@@ -138,7 +138,7 @@ def certificate_text(summary):
 
 
 def search_text(search):
-    """Return the revolution search's row: the troughs it met, the best, the range walked."""
+    """Return the revolution search's row: troughs located (and passed over), best, range."""
     if 'minima' not in search:  # another record of the search: its plain values as they are
         return ', '.join(f'{key} {value}' for key, value in search.items()
                          if isinstance(value, (int, float, str)))
@@ -147,6 +147,8 @@ def search_text(search):
         else 'energy_cost_m2_s3'
     unit = 'kg' if cost_key == 'final_mass_kg' else 'm^2/s^3'
     text = f'{len(minima)} trough{"" if len(minima) == 1 else "s"} met'
+    if search.get('skipped_troughs'):
+        text += f' (+{search["skipped_troughs"]} provably higher)'
     if minima:
         pick = max if cost_key == 'final_mass_kg' else min
         best = pick(minima, key=lambda m: m.get(cost_key, math.nan))

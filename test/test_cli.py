@@ -255,4 +255,6 @@ def test_the_revolution_search_row_names_the_best_trough():
                                                                'energy_cost_m2_s3': 5.9}]
     assert 'best 3.7 rev (5.2 m^2/s^3)' in cli.search_text({'minima': energy})
     assert cli.search_text({'minima': []}) == '0 troughs met'
+    assert cli.search_text({'minima': minima[1:], 'skipped_troughs': 6}).startswith(
+        '1 trough met (+6 provably higher), best 71.75 rev')
     assert cli.search_text({'status': 'converged', 'steps': 4}) == 'status converged, steps 4'
