@@ -17,7 +17,9 @@ solves minimum time over any number of revolutions with a free arrival longitude
 guess (`none`: the spec without `revolutions`), certified; each is a fresh solve in this
 process after one warm-up solve of the power-limited 20-revolution case (which compiles the
 common integrators; the min-time ones are compiled inside the first GTO solve, reported
-apart). Printed: wall times, their ratio to pyqlaw's, flight time, final mass, revolutions.
+apart). A warm pyqlaw run also goes before and after each solve: on a shared machine the
+load moves within a minute, and `x pyqlaw beside` is the ratio to the mean of those two.
+Printed: wall times, their ratios to pyqlaw's, flight time, final mass, revolutions.
 """
 
 import argparse
@@ -109,16 +111,22 @@ def main(argv=None):
     print(f'pyqlaw: cold {cold[0]:.2f} s (numba compile), warm median {reference:.2f} s over '
           f'{args.repeats}; {days:.2f} d, {mass:.2f} kg, converged {converged}')
     lc.solve(lc.load(WARM_UP), certify=False)
-    print('\n| guess [rev] | start [rev] | status | wall [s] | compile [s] | x pyqlaw | days | '
-          'final mass [kg] | revolutions | certificate | propagations |')
-    print('|---|---|---|---|---|---|---|---|---|---|---|')
+    print('\n| guess [rev] | start [rev] | status | wall [s] | compile [s] | x pyqlaw | '
+          'x pyqlaw beside | days | final mass [kg] | revolutions | certificate | '
+          'propagations |')
+    print('|---|---|---|---|---|---|---|---|---|---|---|---|')
+    before = qlaw_run(spec)[0]
     for guess in guesses:
         row = lowthrust_run(guess)
+        after = qlaw_run(spec)[0]  # the load may change: pyqlaw again on either side
+        beside = 0.5 * (before + after)
         print(f'| {row["guess"]} | {row["start"]:.2f} | {row["status"]} | {row["wall_s"]:.1f} '
               f'| {row["compile_s"]:.1f} | {row["wall_s"] / reference:.1f} | '
+              f'{row["wall_s"] / beside:.1f} ({beside:.2f} s) | '
               f'{row["days"]:.4f} | {row["mass_kg"]:.4f} | {row["revolutions"]:.4f} | '
               f'{row["certificate"]:.1e} | {row["propagations"][0]}+{row["propagations"][1]} |',
               flush=True)
+        before = after
     print(f'\nload {" ".join(f"{v:.2f}" for v in os.getloadavg())} at the end')
     return 0
 
