@@ -4,12 +4,13 @@ Figures of a solution directory, drawn with matplotlib's Agg backend (no display
 `plot_directory(directory)` reads the files of `storage.save` and writes PNGs next to them:
 
 - `control.png` (a): throttle (constant thrust) or thrust acceleration (power-limited),
-  pitch and yaw [deg] against revolutions;
+  pitch and yaw [deg] against revolutions, the eclipses of a transfer with a shadow in grey;
 - `apsides.png` (b): perigee and apogee radii and semi-major axis [km] against revolutions,
   with the target's;
 - `eccentricity_inclination.png` (c): eccentricity and inclination [deg] against revolutions;
 - `switching.png` (d, constant thrust only): the switching function S against the
-  regularised variable s (switching.csv, uniform in s) and against K (profile.csv);
+  regularised variable s (switching.csv, uniform in s) and against K (profile.csv, eclipses
+  in grey);
 - `projections.png` (e): the trajectory projected on the equatorial plane (x, y) and the two
   meridian planes (x, z) and (y, z), thrust arcs solid and coasts dashed, with the central
   body and the target orbit to scale.
@@ -54,6 +55,9 @@ THRUST_COLOR = 'tab:red'
 COAST_COLOR = 'tab:blue'
 TARGET_COLOR = 'tab:green'
 FAILED_COLOR = 'tab:red'
+ECLIPSE_COLOR = 'tab:gray'
+ECLIPSE_NOTE = "grey: in the Earth's shadow (nu < 1/2, profile.csv column shadow)"
+"""Title note of the panels that shade the eclipses."""
 
 
 def figure_title(saved):
@@ -166,6 +170,7 @@ def control_figure(saved):
         3, 1 + len(windows), sharey='row', squeeze=False,
         gridspec_kw={'width_ratios': [4.0] + [1.3] * len(windows)}))
     on = thrust_mask(saved)
+    dark = eclipse_mask(saved)
     power_limited = not saved.constant_thrust
     if power_limited:
         first_row = profile.acceleration_m_s2 * 1e3
@@ -184,6 +189,7 @@ def control_figure(saved):
         values = values if row == 0 else break_wraps(values)
         for column in range(grid.shape[1]):
             axes = grid[row, column]
+            _shade_eclipses(axes, revs, dark)
             axes.plot(revs, values, color=THRUST_COLOR, linewidth=0.6 if column else 0.5)
             if column == 0:
                 axes.set_xlim(revs[0], revs[-1])
@@ -200,7 +206,10 @@ def control_figure(saved):
         grid[0, 0].set_ylim(-0.05, 1.05)
         thrust_time = np.sum(np.diff(profile.time_s)[on[:-1]]) / profile.time_s[-1]
         grid[0, 0].set_title(f'thrust {thrust_time:.0%} of the time of flight; steering drawn '
-                             f'on thrust arcs only', fontsize=FONT_SIZE)
+                             f'on thrust arcs only{_eclipse_note(dark)}',
+                             fontsize=FONT_SIZE)
+    elif dark is not None:
+        grid[0, 0].set_title(ECLIPSE_NOTE, fontsize=FONT_SIZE)
     for column, (first, last) in enumerate(windows, start=1):
         grid[0, column].set_title(f'revolutions {first:g} to {last:g}', fontsize=FONT_SIZE)
         grid[2, column].set_xlabel('revolutions', fontsize=FONT_SIZE)
@@ -276,13 +285,37 @@ def eccentricity_inclination_figure(saved):
     return figure
 
 
+def true_spans(mask):
+    """Return [(first, last)] sample indices of the runs of True in a boolean mask."""
+    mask = np.asarray(mask, dtype=bool)
+    edges = np.flatnonzero(np.diff(mask.astype(int)))
+    starts = ([0] if mask[0] else []) + [i + 1 for i in edges if mask[i + 1]]
+    ends = [i for i in edges if mask[i]] + ([len(mask) - 1] if mask[-1] else [])
+    return list(zip(starts, ends))
+
+
 def _shade_thrust(axes, x, on):
     """Shade the spans of x where `on` (the thrust arcs) on an axes."""
-    edges = np.flatnonzero(np.diff(on.astype(int)))
-    starts = ([0] if on[0] else []) + [i + 1 for i in edges if on[i + 1]]
-    ends = [i for i in edges if on[i]] + ([len(on) - 1] if on[-1] else [])
-    for start, end in zip(starts, ends):
+    for start, end in true_spans(on):
         axes.axvspan(x[start], x[end], color=THRUST_COLOR, alpha=0.12, linewidth=0)
+
+
+def eclipse_mask(saved):
+    """Return the in-shadow mask (nu < 1/2) of the profile samples, None without a shadow."""
+    if 'shadow' not in saved.profile:
+        return None
+    return np.asarray(saved.profile.shadow) < 0.5
+
+
+def _eclipse_note(dark):
+    """Return '; ' and ECLIPSE_NOTE for a profile with a shadow (`dark` not None), else ''."""
+    return '' if dark is None else '; ' + ECLIPSE_NOTE
+
+
+def _shade_eclipses(axes, x, dark):
+    """Shade the spans of x in the Earth's shadow (`dark`, or nothing when None) in grey."""
+    for start, end in ([] if dark is None else true_spans(dark)):
+        axes.axvspan(x[start], x[end], color=ECLIPSE_COLOR, alpha=0.35, linewidth=0)
 
 
 def switching_figure(saved):
@@ -310,12 +343,15 @@ def switching_figure(saved):
     revs = profile.revolutions
     axes.plot(revs, profile[column], color='black', linewidth=0.8)
     _shade_thrust(axes, revs, thrust_mask(saved))
+    dark = eclipse_mask(saved)
+    _shade_eclipses(axes, revs, dark)
     axes.set_xlabel('revolutions since departure (K - K$_0$) / 2$\\pi$', fontsize=FONT_SIZE)
     axes.set_ylabel('S [TU/DU]', fontsize=FONT_SIZE)
     axes.set_xlim(revs[0], revs[-1])
     note = ('minimum time: full thrust throughout, no regularised variable'
             if saved.switching is None else 'profile.csv, uniform in K')
-    axes.set_title(f'S against K ({note}); thrust where S > 0', fontsize=FONT_SIZE)
+    axes.set_title(f'S against K ({note}); thrust where S > 0'
+                   f'{_eclipse_note(dark)}', fontsize=FONT_SIZE)
     for axes in axes_list:
         axes.axhline(0.0, color='gray', linewidth=0.8)
         _style(axes)

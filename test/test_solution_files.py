@@ -471,3 +471,34 @@ def test_save_refuses_to_replace_the_current_folder(om_solution, tmp_path, monke
         storage.save(om_solution, '.')
     assert 'current folder' in error.value.reason
     assert {path.name: path.read_bytes() for path in directory.iterdir()} == before
+
+
+@pytest.mark.slow
+def test_figures_shade_the_eclipses_of_a_profile_with_a_shadow(ot_saved):
+    """Figures (a) and (d) shade in grey exactly the samples where nu < 1/2."""
+    import copy
+    from matplotlib.colors import to_rgba
+    from lowthrust_core.solution import eclipse_summary
+    saved = copy.copy(ot_saved)
+    profile = copy.copy(ot_saved.profile)
+    profile.columns = dict(profile.columns)
+    position = profile.position_m
+    behind = position[:, 0] < 0.0  # a hard cylindrical shadow of a Sun along +x
+    dark = behind & (np.hypot(position[:, 1], position[:, 2]) < saved.spec.body_radius_km * 1e3)
+    profile.columns['shadow'] = np.where(dark, 0.0, 1.0)
+    saved.profile = profile
+    spans = plots.true_spans(dark)
+    assert len(spans) == eclipse_summary(profile)['eclipse_count'] > 0
+    expected = [(profile.revolutions[a], profile.revolutions[b]) for a, b in spans]
+    grey = to_rgba(plots.ECLIPSE_COLOR)[:3]
+    for figure, panels in ((plots.control_figure(saved), 3), (plots.switching_figure(saved), 1)):
+        drawn = [patch.get_x() for axes in figure.axes for patch in axes.patches
+                 if patch.get_facecolor()[:3] == grey]
+        widths = [patch.get_width() for axes in figure.axes for patch in axes.patches
+                  if patch.get_facecolor()[:3] == grey]
+        per_panel = len(drawn) // len(expected)
+        assert per_panel >= panels and len(drawn) == per_panel * len(expected)
+        assert np.ravel(sorted(zip(drawn, widths))[::per_panel]) == pytest.approx(
+            np.ravel([(a, b - a) for a, b in expected]), rel=1e-12)
+        assert plots.ECLIPSE_NOTE in ' '.join(axes.get_title() for axes in figure.axes)
+    assert plots.eclipse_mask(ot_saved) is None  # the sunlit transfer shades nothing
