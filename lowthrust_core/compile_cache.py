@@ -27,8 +27,9 @@ Keplerian seed cases' systems) of the compile (docs/benchmarks.md, start-up).
   folder that cannot be written costs only the compile. An object is stored as heyoka
   built it, before any use, and a hit gets the initial state and parameters of its request,
   so results are bit-identical with and without the cache (test/test_compile_cache.py).
-  An object built from what the key cannot render exactly (an event's callback, a Python
-  object; a type not known here) is built and not cached.
+  An object built from what the key cannot render exactly (an event's callback without a
+  `cache_key` naming what it does, a Python object; a type not known here) is built and not
+  cached.
 """
 
 import functools
@@ -162,6 +163,9 @@ def _exact(value):
                 value.order)
     if isinstance(value, hy.t_event_dbl) and value.callback is None:
         return ('t_event', value.expression, str(value.direction), value.cooldown)
+    if isinstance(value, hy.t_event_dbl) and hasattr(value.callback, 'cache_key'):
+        return ('t_event', value.expression, str(value.direction), value.cooldown,
+                value.callback.cache_key)  # a callback that a fixed key stands for
     if isinstance(value, (list, tuple)):
         return [_exact(item) for item in value]
     if isinstance(value, (hy.expression, bool, int, float, str)) or value is None:

@@ -31,6 +31,9 @@ A thrust factor (`kind = 'thrust_factor'`: the shadow) has no acceleration of it
 counterpart for the certificate (the unsmoothed model); its `values(spec)` read the smoothing
 `spec.solver['eclipse_smoothing']`, which the continuation lowers stage by stage
 (docs/method.md#bringing-the-sky-in).
+A thrust factor that is flat to double precision far from a steep edge (a tanh) also gives
+`edges(x, K, parameters, t)`: expressions whose zeros end an integrator step before the edge,
+where the Taylor coefficients of the factor still show it (`integrators`, `shadow.edges`).
 
 `parameters` names the runtime parameters (`hy.par`) the RTN expressions read, `values(spec)`
 gives them in canonical units, in the same order. A compiled system therefore depends on

@@ -132,6 +132,41 @@ def thrust_factor(x, K, perturbations, par, t):
     return total
 
 
+class ContinueStep:
+    """
+    Callback of the edge events: the step ends on the event and the propagation goes on.
+
+    heyoka ends a step at a terminal event; a callback that returns True lets propagate_*
+    continue from there. `cache_key` lets `compile_cache` key the event.
+    """
+
+    cache_key = 'continue_step'
+
+    def __call__(self, integrator, direction):
+        """Go on with the propagation."""
+        return True
+
+
+def edge_events(perturbations, parameters, K):
+    """
+    Events that end a step at the levels before each thrust factor's edge (`forces`).
+
+    The tanh of the shadow is flat to double precision far from its edge, so its Taylor
+    coefficients vanish and a step sized by the orbit alone can jump the whole edge
+    (`shadow.edges`); a step that ends at the level starts where the coefficients show the
+    edge. After the end event of the regularised systems (its index 0 stays). [] without a
+    thrust factor: the systems compile as before.
+    """
+    factors = forces.thrust_factors(forces.by_names(perturbations))
+    if not factors:
+        return []
+    x, _ = dynamics.state_variables()
+    par = _parameter_map(parameters)
+    t = hy.make_vars('t')
+    return [hy.t_event(edge, callback=ContinueStep()) for force in factors
+            for edge in force.edges(x, K, tuple(par[name] for name in force.parameters), t)]
+
+
 def _scaled(value, factor):
     return value if factor is None else value * factor
 
@@ -220,7 +255,8 @@ def power_limited_variational(tolerance, perturbations=(), timed=False):
                         COSTATES + ((TIME_COSTATE,) if timed or clock is not None else ()))
         integrator = compile_cache.taylor_adaptive(
             variational, [1.0] + [0.0] * (len(states) - 1), tol=tolerance, compact_mode=True,
-            pars=[1.0] * len(parameters))
+            pars=[1.0] * len(parameters),
+            t_events=edge_events(perturbations, parameters, hy.time))
         return Compiled(integrator, layout, {})
     return _timed(('power_limited_variational', tolerance, perturbations, timed), build)
 
@@ -260,7 +296,8 @@ def power_limited_extremal(tolerance, perturbations=(), timed=False):
                 functions['shadow'] = compile_cache.cfunc([factor], vars=list(x) + [clock[0]])
         integrator = compile_cache.taylor_adaptive(
             system, [1.0] + [0.0] * (len(system) - 1), tol=tolerance, compact_mode=True,
-            pars=[1.0] * len(parameters))
+            pars=[1.0] * len(parameters),
+            t_events=edge_events(perturbations, parameters, hy.time))
         functions['control'] = compile_cache.cfunc(list(accel), vars=variables)
         return Compiled(integrator, layout, functions)
     return _timed(('power_limited_extremal', tolerance, perturbations, timed), build)
@@ -457,9 +494,10 @@ def _constant_thrust_system(throttle_form, regularised, homotopy, perturbations,
     return system + clock_pairs, switching, throttle, direction, K, dt, value, factor
 
 
-def _events(regularised, K):
+def _events(regularised, K, perturbations=(), timed=False):
     k_final = hy.par[CT_PARAMETERS.index('k_final')]
-    return [hy.t_event(K - k_final, direction=hy.event_direction.positive)] if regularised else []
+    end = [hy.t_event(K - k_final, direction=hy.event_direction.positive)] if regularised else []
+    return end + edge_events(perturbations, constant_thrust_parameters(perturbations, timed), K)
 
 
 @functools.lru_cache(maxsize=None)
@@ -484,7 +522,7 @@ def constant_thrust_variational(tolerance, throttle_form, regularised, homotopy=
         variational = hy.var_ode_sys(system, arguments, order=1)
         integrator = compile_cache.taylor_adaptive(
             variational, [1.0] + [0.0] * (len(system) - 1), tol=tolerance, compact_mode=True,
-            t_events=_events(regularised, K))
+            t_events=_events(regularised, K, perturbations, timed))
         rhs = compile_cache.cfunc([r for _, r in system], vars=variables)
         return Compiled(integrator, layout, {'rhs': rhs})
     return _timed(('constant_thrust_variational', tolerance, throttle_form, regularised,
@@ -512,7 +550,7 @@ def constant_thrust_extremal(tolerance, throttle_form, regularised, homotopy='ha
             system = system + [(hy.make_vars('t'), dt)]
         integrator = compile_cache.taylor_adaptive(
             system, [1.0] + [0.0] * (len(system) - 1), tol=tolerance, compact_mode=True,
-            t_events=_events(regularised, K))
+            t_events=_events(regularised, K, perturbations, timed))
         outputs = compile_cache.cfunc(
             [switching, throttle, *direction] + ([] if factor is None else [factor]),
             vars=variables)

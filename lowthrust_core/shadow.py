@@ -26,6 +26,14 @@ apparent solar radii. For the conical model eps = CONICAL_SMOOTHING (0.62) is th
 closest to the true penumbra (largest difference 0.044 in nu, measured in
 docs/validation.md, section "The Earth's shadow"): sharpening further moves away from the
 model. The cylindrical model is a step, approached as eps -> 0.
+
+A Taylor integrator cannot see the edge coming: past |u/eps| ~ 18, 1 - tanh^2 is 0 in
+double precision, so every Taylor coefficient of nu is 0 and heyoka sizes its steps by the
+orbit alone, which steps over the whole edge (docs/validation.md, "The Earth's shadow in the
+seed cases": errors of 0.1 to 0.6 where the tolerance asked 1e-10 to 1e-14). `edges`
+gives the levels u = +-EDGE_LEVEL eps at which a step must end (`integrators`: events that
+cut the step and let the propagation go on); beyond them nu is 0 or 1 to
+2 exp(-2 EDGE_LEVEL) = 2.5e-14, and from them the coefficients show the edge.
 """
 
 import heyoka as hy
@@ -42,6 +50,9 @@ SMOOTHING = 'eclipse_smoothing'
 CONICAL_SMOOTHING = 0.62
 """The eps at which the smoothed conical shadow is closest to the model (max |d nu| 0.044)."""
 MODELS = ('cylindrical', 'conical')
+EDGE_LEVEL = 16.0
+"""|u|/eps of the levels that end a step before the edge (`edges`): nu is flat beyond them to
+2 exp(-32) = 2.5e-14, and 1 - tanh^2 = 5e-14 there is still far above the rounding."""
 
 
 def _ray(model, r, sun):
@@ -71,6 +82,12 @@ def smoothed_factor(model, r, sun, earth_radius, sun_radius, smoothing):
     """Smoothed shadow factor nu = (1 + tanh(u/eps))/2 (heyoka), eps = `smoothing`."""
     u = smoothed_argument(model, r, sun, earth_radius, sun_radius)
     return 0.5 * (1.0 + hy.tanh(u / smoothing))
+
+
+def edge_levels(model, r, sun, earth_radius, sun_radius, smoothing):
+    """Return the expressions u -+ EDGE_LEVEL eps (heyoka), zero where a step must end."""
+    u = smoothed_argument(model, r, sun, earth_radius, sun_radius)
+    return (u - EDGE_LEVEL * smoothing, u + EDGE_LEVEL * smoothing)
 
 
 def hard_factor(model, r, sun, earth_radius, sun_radius):
@@ -131,6 +148,14 @@ class _Shadow:
         sun = ephemeris.sun_ellipse(t, parameters[len(ephemeris.TIME_PARAMETERS):cls._RADII])
         return smoothed_factor(cls.model, third_body.position(x, K), sun, earth_radius,
                                sun_radius, smoothing)
+
+    @classmethod
+    def edges(cls, x, K, parameters, t):
+        """Expressions of x, K, t whose zeros must end an integrator step (`edge_levels`)."""
+        earth_radius, sun_radius, smoothing = parameters[cls._RADII:cls._RADII + 3]
+        sun = ephemeris.sun_ellipse(t, parameters[len(ephemeris.TIME_PARAMETERS):cls._RADII])
+        return edge_levels(cls.model, third_body.position(x, K), sun, earth_radius,
+                           sun_radius, smoothing)
 
     @classmethod
     def hard(cls, r, values, t):

@@ -12,7 +12,7 @@ Sun) against their certificate form (pyerfa's Sun).
 from types import SimpleNamespace
 
 import heyoka as hy
-from lowthrust_core import epochs, shadow, third_body
+from lowthrust_core import epochs, integrators, shadow, third_body
 from lowthrust_core.units import CanonicalUnits
 import numpy as np
 import pytest
@@ -141,3 +141,53 @@ def test_the_thrust_factor_against_its_certificate_form(orbit, force):
     edges_hard = seconds[1:][below_hard[1:] != below_hard[:-1]]
     assert len(edges) == len(edges_hard) == 6
     assert np.max(np.abs(edges - edges_hard)) <= 20.0, 'the same 20 s sample'
+
+
+def _thrust_through_the_shadow(tolerance, smoothing, edges, max_delta_t=None):
+    """
+    Return the state after three revolutions of a circular orbit pushed through the shadow.
+
+    Radius 1 DU, a tangential push of 1e-2 DU/TU^2 times the smoothed conical nu (the Sun
+    fixed on the x axis, 1 au away), the quadrature w' = nu; with `edges`, the events of
+    `integrators.edge_events`.
+    """
+    r, v = hy.make_vars('x', 'y', 'z'), hy.make_vars('vx', 'vy', 'vz')
+    w = hy.make_vars('w')
+    sun = [149597870.7 * KM_DU, 0.0, 0.0]
+    nu = shadow.smoothed_factor('conical', list(r), sun, EARTH_RADIUS, SUN_RADIUS, hy.par[0])
+    speed = hy.sqrt(sum(c * c for c in v))
+    gravity = sum(c * c for c in r) ** 1.5
+    system = ([(a, b) for a, b in zip(r, v)]
+              + [(b, -a / gravity + 1e-2 * nu * b / speed) for a, b in zip(r, v)] + [(w, nu)])
+    events = ([hy.t_event(level, callback=integrators.ContinueStep())
+               for level in shadow.edge_levels('conical', list(r), sun, EARTH_RADIUS,
+                                               SUN_RADIUS, hy.par[0])] if edges else [])
+    ta = hy.taylor_adaptive(system, [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0], tol=tolerance,
+                            pars=[smoothing], t_events=events)
+    options = {} if max_delta_t is None else {'max_delta_t': max_delta_t}
+    outcome = ta.propagate_until(6.0 * np.pi, **options)
+    assert outcome[0] == hy.taylor_outcome.time_limit
+    return ta.state.copy()
+
+
+@pytest.mark.parametrize('smoothing', [shadow.CONICAL_SMOOTHING, 4.0])
+def test_a_step_ends_before_the_edge_of_the_shadow(smoothing):
+    """
+    A step ends before each edge of the shadow, so the propagation meets its tolerance.
+
+    Far from the edge nu is 1 or 0 to double precision, its Taylor coefficients vanish and
+    heyoka's steps, sized by the orbit, jump the edge: at 1e-14 the flight through three
+    eclipses misses the reference by 0.66 at eps 0.62 and by 1.8e-4 at eps 4. With the
+    steps ended at u = +-16 eps the propagations at 1e-10 and 1e-14 agree with a reference
+    of steps below 14 s to 1e-8 and 3e-12.
+    """
+    reference = _thrust_through_the_shadow(1e-15, smoothing, False, max_delta_t=1e-3)
+    loose = _thrust_through_the_shadow(1e-10, smoothing, True)
+    tight = _thrust_through_the_shadow(1e-14, smoothing, True)
+    blind = _thrust_through_the_shadow(1e-14, smoothing, False)
+    print(f'eps {smoothing}: with the edges {np.abs(loose - reference).max():.1e} (1e-10), '
+          f'{np.abs(tight - reference).max():.1e} (1e-14); without '
+          f'{np.abs(blind - reference).max():.1e}')
+    assert np.abs(loose - reference).max() < 1e-7
+    assert np.abs(tight - reference).max() < 1e-10
+    assert np.abs(blind - reference).max() > 1e-5

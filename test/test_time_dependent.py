@@ -25,7 +25,7 @@ import math
 
 import heyoka as hy
 import lowthrust_core as lc
-from lowthrust_core import certificate, dynamics, elements, forces, integrators, problems
+from lowthrust_core import certificate, dynamics, elements, forces, integrators, problems, shadow
 from lowthrust_core import spec as spec_module
 from lowthrust_core.constant_thrust import ConstantThrustEnd, final_path
 from lowthrust_core.power_limited import costate_scale, PowerLimitedEnd
@@ -109,6 +109,18 @@ class TurningShadow:
         behind = 0.5 * (1.0 + hy.tanh(-along / eps))
         inside = 0.5 * (1.0 + hy.tanh((EARTH_RADIUS - off) / eps))
         return 1.0 - behind * inside
+
+    @staticmethod
+    def edges(x, K, parameters, t):
+        """Levels +-EDGE_LEVEL eps of both tanh arguments: a step ends there (`forces`)."""
+        (eps,) = parameters
+        r = dynamics.position(x, K)
+        sun = (hy.cos(SUN_RATE * t), hy.sin(SUN_RATE * t), 0.0)
+        along = sum(a * b for a, b in zip(r, sun))
+        off = hy.sqrt(sum(a * a for a in r) - along ** 2)
+        level = shadow.EDGE_LEVEL * eps
+        return (along - level, along + level, EARTH_RADIUS - off - level,
+                EARTH_RADIUS - off + level)
 
     @staticmethod
     def hard(r, values, t):
