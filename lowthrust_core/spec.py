@@ -416,10 +416,11 @@ def _sky(data, days):
         raise SpecError('eclipses', f'must be one of {", ".join(ECLIPSE_MODELS)}, '
                         f'got {eclipses!r}')
     if eclipses != 'none':
-        raise SpecError('eclipses', f'{eclipses} is not available yet: the continuation that '
-                        'sharpens the shadow stalls (case C: brought in at 8 and 4 apparent '
-                        'solar radii, stalled at 2; docs/validation.md, "The Earth\'s shadow '
-                        'in the seed cases"); only none is accepted')
+        raise SpecError('eclipses', f'{eclipses} is not available yet: case C converges '
+                        'with the conical shadow but does not certify against the hard shadow '
+                        '(6.7e-4 of the target elements), case F stalls sharpening it '
+                        '(docs/validation.md, "The Earth\'s shadow in the seed cases"); only '
+                        'none is accepted')
     epoch = data.get('epoch_utc')
     if epoch is None:
         if bodies or eclipses != 'none':

@@ -388,7 +388,7 @@ def test_sky_keys_round_trip_and_default_off():
 
 @pytest.mark.parametrize('model', ['cylindrical', 'conical'])
 def test_the_shadow_is_refused_until_its_continuation_converges(model):
-    """The sharpening of the shadow stalls on the seed cases (docs/validation.md)."""
+    """The shadow does not yet converge and certify on the seed cases (docs/validation.md)."""
     with pytest.raises(lc.SpecError) as error:
         lc.parse(base_dict(epoch_utc='2027-03-20T12:00:00', eclipses=model))
     assert error.value.field == 'eclipses' and 'not available yet' in error.value.reason
@@ -420,15 +420,15 @@ def test_invalid_sky_keys_name_the_field(keys, field):
 def test_power_limited_transfer_through_a_turning_shadow(monkeypatch):
     """The shadow enters at 0.08 DU and is sharpened to 0.01 DU; eclipses cost energy."""
     monkeypatch.setattr(forces, 'active', lambda spec: ACTIVE(spec) + (TurningShadow,))
-    # At the continuation's integrator tolerance (no polish): at 1e-14 the polish of this
-    # sharp shadow stops at a residual of 7e-4 (docs/validation.md, "Time as a state").
-    spec = lc.load(SEED_A, ['revolutions=3', 'solver.eclipse_smoothing=1.0',
-                            'solver.integrator_tolerance=1e-10'])
+    # The polish at 1e-14: before the steps ended at the edges (`integrators.edge_events`)
+    # it stopped at a residual of 7e-4 (docs/validation.md, "Time as a state").
+    spec = lc.load(SEED_A, ['revolutions=3', 'solver.eclipse_smoothing=1.0'])
     solution = lc.solve(spec)
     assert solution.converged, solution.message
     summary = solution.summary()
     stages = [stage['stage'] for stage in summary['stages']]
-    assert stages.count('sharpen_eclipses') == 2  # 8 -> 2 -> 1
+    assert stages.count('sharpen_eclipses') == 2 and stages[-1] == 'polish'  # 8 -> 2 -> 1
+    assert summary['max_residual'] < 1e-10
     assert summary['eclipse_count'] >= 1 and summary['time_in_shadow_days'] > 0.0
     profile = solution.profile(1.0)
     trajectory = solution.trajectory
