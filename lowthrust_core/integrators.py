@@ -167,6 +167,12 @@ def edge_events(perturbations, parameters, K):
             for edge in force.edges(x, K, tuple(par[name] for name in force.parameters), t)]
 
 
+def _edge_option(perturbations, parameters):
+    """t_events of a power-limited system with a thrust factor; else no option, as before."""
+    events = edge_events(perturbations, parameters, hy.time)
+    return {'t_events': events} if events else {}
+
+
 def _scaled(value, factor):
     return value if factor is None else value * factor
 
@@ -255,8 +261,7 @@ def power_limited_variational(tolerance, perturbations=(), timed=False):
                         COSTATES + ((TIME_COSTATE,) if timed or clock is not None else ()))
         integrator = compile_cache.taylor_adaptive(
             variational, [1.0] + [0.0] * (len(states) - 1), tol=tolerance, compact_mode=True,
-            pars=[1.0] * len(parameters),
-            t_events=edge_events(perturbations, parameters, hy.time))
+            pars=[1.0] * len(parameters), **_edge_option(perturbations, parameters))
         return Compiled(integrator, layout, {})
     return _timed(('power_limited_variational', tolerance, perturbations, timed), build)
 
@@ -296,8 +301,7 @@ def power_limited_extremal(tolerance, perturbations=(), timed=False):
                 functions['shadow'] = compile_cache.cfunc([factor], vars=list(x) + [clock[0]])
         integrator = compile_cache.taylor_adaptive(
             system, [1.0] + [0.0] * (len(system) - 1), tol=tolerance, compact_mode=True,
-            pars=[1.0] * len(parameters),
-            t_events=edge_events(perturbations, parameters, hy.time))
+            pars=[1.0] * len(parameters), **_edge_option(perturbations, parameters))
         functions['control'] = compile_cache.cfunc(list(accel), vars=variables)
         return Compiled(integrator, layout, functions)
     return _timed(('power_limited_extremal', tolerance, perturbations, timed), build)
