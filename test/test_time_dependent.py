@@ -25,7 +25,7 @@ import math
 
 import heyoka as hy
 import lowthrust_core as lc
-from lowthrust_core import certificate, dynamics, elements, forces, integrators, problems
+from lowthrust_core import certificate, dynamics, elements, forces, integrators, problems, shadow
 from lowthrust_core import spec as spec_module
 from lowthrust_core.constant_thrust import ConstantThrustEnd, final_path
 from lowthrust_core.power_limited import costate_scale, PowerLimitedEnd
@@ -109,6 +109,18 @@ class TurningShadow:
         behind = 0.5 * (1.0 + hy.tanh(-along / eps))
         inside = 0.5 * (1.0 + hy.tanh((EARTH_RADIUS - off) / eps))
         return 1.0 - behind * inside
+
+    @staticmethod
+    def edges(x, K, parameters, t):
+        """Levels +-EDGE_LEVEL eps of both tanh arguments: a step ends there (`forces`)."""
+        (eps,) = parameters
+        r = dynamics.position(x, K)
+        sun = (hy.cos(SUN_RATE * t), hy.sin(SUN_RATE * t), 0.0)
+        along = sum(a * b for a, b in zip(r, sun))
+        off = hy.sqrt(sum(a * a for a in r) - along ** 2)
+        level = shadow.EDGE_LEVEL * eps
+        return (along - level, along + level, EARTH_RADIUS - off - level,
+                EARTH_RADIUS - off + level)
 
     @staticmethod
     def hard(r, values, t):
@@ -376,7 +388,7 @@ def test_sky_keys_round_trip_and_default_off():
 
 @pytest.mark.parametrize('model', ['cylindrical', 'conical'])
 def test_the_shadow_is_refused_until_its_continuation_converges(model):
-    """The sharpening of the shadow stalls on the seed cases (docs/validation.md)."""
+    """The shadow does not yet converge and certify on the seed cases (docs/validation.md)."""
     with pytest.raises(lc.SpecError) as error:
         lc.parse(base_dict(epoch_utc='2027-03-20T12:00:00', eclipses=model))
     assert error.value.field == 'eclipses' and 'not available yet' in error.value.reason
@@ -408,15 +420,15 @@ def test_invalid_sky_keys_name_the_field(keys, field):
 def test_power_limited_transfer_through_a_turning_shadow(monkeypatch):
     """The shadow enters at 0.08 DU and is sharpened to 0.01 DU; eclipses cost energy."""
     monkeypatch.setattr(forces, 'active', lambda spec: ACTIVE(spec) + (TurningShadow,))
-    # At the continuation's integrator tolerance (no polish): at 1e-14 the polish of this
-    # sharp shadow stops at a residual of 7e-4 (docs/validation.md, "Time as a state").
-    spec = lc.load(SEED_A, ['revolutions=3', 'solver.eclipse_smoothing=1.0',
-                            'solver.integrator_tolerance=1e-10'])
+    # The polish at 1e-14: before the steps ended at the edges (`integrators.edge_events`)
+    # it stopped at a residual of 7e-4 (docs/validation.md, "Time as a state").
+    spec = lc.load(SEED_A, ['revolutions=3', 'solver.eclipse_smoothing=1.0'])
     solution = lc.solve(spec)
     assert solution.converged, solution.message
     summary = solution.summary()
     stages = [stage['stage'] for stage in summary['stages']]
-    assert stages.count('sharpen_eclipses') == 2  # 8 -> 2 -> 1
+    assert stages.count('sharpen_eclipses') == 2 and stages[-1] == 'polish'  # 8 -> 2 -> 1
+    assert summary['max_residual'] < 1e-10
     assert summary['eclipse_count'] >= 1 and summary['time_in_shadow_days'] > 0.0
     profile = solution.profile(1.0)
     trajectory = solution.trajectory
