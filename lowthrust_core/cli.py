@@ -411,7 +411,8 @@ def run_sweep(args, stdout, stderr):
         if not args.no_plot and result.rows:
             from . import plots  # matplotlib is imported only when figures are drawn
             plot_path = plots.plot_sweep(result.csv_path, family_digest=result.family_hash,
-                                         title=f'{spec.name} ({spec.problem})')
+                                         title=f'{spec.name} ({spec.problem})',
+                                         fastest=result.fastest)
     except sweep.SweepError as error:
         print(f'error: {one_line(error)}', file=stderr)
         return EXIT_INVALID

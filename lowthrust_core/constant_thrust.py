@@ -26,6 +26,7 @@ for the moving end point: dy/dz = Phi_y - F_y (dK/dz) / (dK/ds)
 Minimum-time extremals have no switches and are integrated in K.
 """
 
+import dataclasses
 import math
 import time
 
@@ -35,6 +36,29 @@ from . import certificate, continuation, contract, end_conditions, integrators
 from .integrators import reset
 from .power_limited import costate_scale, Geometry, PowerLimited
 
+PATH_SMOOTHING = 1e-2
+"""Smoothing eps of the continuation in the flight time (`FuelOptimal._from_fastest`): the
+coast arcs open over a wider range of flight times than at solver.smoothing, in fewer steps
+(measured in docs/validation.md, "The cheapest transfer in a given time")."""
+GUIDE_RATIO = 0.88
+"""Largest rms acceleration of the power-limited optimum, over T/m0, at which it guides a
+fixed-time, free-range fuel-optimal solve (`ConstantThrust._free_end`); above it the solve
+starts from the fastest transfer. Measured (docs/validation.md, "The cheapest transfer in a
+given time"): 0.99, 0.91 on the GTO data at 60 and 65 days (the path answers, the guide's
+range is 4 and 2 revolutions too long there), 0.85, 0.74, 0.66 at 70, 80, 90 days, 0.81 on
+the 80-revolution data at 99.395 days."""
+SHARPENING_FACTOR = 0.1
+"""Factor of the smoothing between two corrections of the sharpening after the continuation
+in the flight time (solver.smoothing down to solver.final_smoothing)."""
+SHARP_SMOOTHING = 1e-5
+"""Below this smoothing the corrections of the sharpening (and of a neighbour's smoothing
+back) propagate at SHARP_TOLERANCE instead of the continuation's tolerance."""
+SHARP_TOLERANCE = 1e-12
+"""Integrator tolerance of the corrections at a smoothing below SHARP_SMOOTHING (or the
+requested one when coarser): at 1e-10 the correction from eps = 1e-8 to 1e-9 of the GTO
+transfer in 65 days stalls (19 propagations with variational equations, 145 s), at 1e-12 it
+converges with 2 (16 s); docs/validation.md, "The cheapest transfer in a given time"
+(where the correction to 1e-6 at 1e-10 is measured too: hence SHARP_SMOOTHING 1e-5)."""
 S_LIMIT = 1e15
 """Upper bound of the regularised variable s: the event K(s) = Kf always comes first."""
 LM_INDEX = 6
@@ -511,6 +535,11 @@ class ConstantThrust(contract.Problem):
         """
         warm = None if warm is None else np.asarray(warm, dtype=float)
         extras = end_conditions.extra_count(self.spec)
+        if warm is not None and extras == 2 and len(warm) == 9 and self._timed_free_end():
+            solution = self._from_neighbour(run, warm)
+            if solution.converged or solution.status in ('cancelled', 'time_budget'):
+                return solution
+            return self._free_end(run)
         if warm is not None and extras and len(warm) == len(COSTATES) + extras:
             solution = self._warm_end(run, warm)
             if solution is not None:
@@ -519,9 +548,35 @@ class ConstantThrust(contract.Problem):
         if warm is not None and len(warm) == len(COSTATES):
             return self._continue(run, warm, None)
         if warm is None and self._guided():
+            return self._free_end(run)
+        return self._from_power_limited(run, warm)
+
+    def _free_end(self, run):
+        """
+        Solve a free range and longitude at a fixed time: guided, or from the fastest transfer.
+
+        The power-limited search at the requested time comes first. When its optimum needs
+        an rms acceleration of at most GUIDE_RATIO times T/m0, the thrust hardly binds and
+        the power-limited range guides the solve (`_guided_solve`); nearer the minimum time
+        (or when the guide fails) the path from the fastest transfer solves it
+        (`_from_fastest`), which also refuses a request below the minimum time
+        (docs/method.md, "The path in the flight time").
+        """
+        if not self._timed_free_end():
             solution = self._guided_solve(run)
+            return self._from_power_limited(run, None) if solution is None else solution
+        guide = PowerLimited(self.spec).solve(run, None)
+        ratio = (thrust_screen(self.spec, guide.trajectory)[0] if guide.converged
+                 else math.inf)
+        run.stats['guide_ratio'] = ratio
+        if ratio <= GUIDE_RATIO:
+            solution = self._guided_solve(run, guide)
             if solution is not None:
                 return solution
+        return self._from_fastest(run, guide)
+
+    def _from_power_limited(self, run, warm):
+        """Solve through the power-limited stage (from six warm costates, or none) and on."""
         result, costates = PowerLimited(self.spec).solve_stage(run, warm, final=False)
         trajectory = PowerLimited(self.spec).trajectory(costates)
         if not result.converged:
@@ -536,38 +591,240 @@ class ConstantThrust(contract.Problem):
         scale = 2.0 if self.spec.solver['homotopy'] == 'petukhov_eq30' else 1.0
         return self._continue(run, np.append(scale * costates, 0.0), self.stages())
 
+    def _timed_free_end(self):
+        """
+        Tell whether the solve starts from the fastest transfer (`_from_fastest`).
+
+        Not with a force that depends on time: its time costate is not constant, so the
+        scaled minimum-time costates do not start the path; the power-limited search then
+        guides the solve (`_guided_solve`).
+        """
+        return (self.spec.angular_range == 'free' == self.spec.final_longitude
+                and not smooth_in_range(self.throttle_form())
+                and not end_conditions.clocked(self.spec))
+
     def _guided(self):
         """Tell whether the revolutions come from the power-limited search (`_guided_solve`)."""
         return (self.spec.angular_range == 'free' == self.spec.final_longitude
                 and not smooth_in_range(self.throttle_form()))
 
-    def _guided_solve(self, run):
+    def _from_fastest(self, run, guide=None):
+        """
+        Solve a free range and longitude at a fixed time from the fastest transfer.
+
+        The minimum-time transfer over free revolutions is solved first (a request below its
+        flight time is refused as infeasible); the flight time is then continued from there
+        to the requested one at PATH_SMOOTHING, the range in proportion, and the revolutions
+        searched there (`solver.Run.follow_flight_time`), the switches sharpened to
+        solver.final_smoothing and the result polished (docs/method.md, "The path in the
+        flight time").
+        """
+        fastest_spec = dataclasses.replace(self.spec, problem=MinimumTime.name,
+                                           time_of_flight_days=None)
+        fastest = MinimumTime(fastest_spec).solve(run.step(fastest_spec), None)
+        run.progress_detail.clear()
+        if not fastest.converged:
+            return run.solution(False, fastest.status,
+                                f'{MinimumTime.name} stage of {self.name}: {fastest.message}',
+                                fastest.max_residual, 0.0, fastest.costates,
+                                fastest.trajectory)
+        days = self.spec.units.time_s / 86400.0
+        geometry = fastest.trajectory.geometry
+        fastest_days = float(fastest.trajectory.sample([geometry.kf])['t'][-1]) * days
+        run.stats['minimum_time'] = {
+            'time_of_flight_days': fastest_days,
+            'initial_mass_kg': self.spec.spacecraft.mass_kg,
+            'final_mass_kg': float(fastest.trajectory.sample([geometry.kf])['mass'][-1]
+                                   * self.spec.units.mass_kg),
+            'revolutions': end_conditions.revolutions(geometry, geometry.kf)}
+        requested = self.spec.time_of_flight_days
+        if requested < fastest_days:
+            flown = end_conditions.revolutions(geometry, geometry.kf)
+            return run.solution(False, 'infeasible', (
+                f'time_of_flight_days: {requested:g} days is infeasible: the fastest transfer '
+                f'takes {fastest_days:.2f} days ({flown:.2f} revolutions at full thrust); '
+                'raise time_of_flight_days or spacecraft.thrust_n'), fastest.max_residual,
+                0.0, fastest.costates, fastest.trajectory)
+        path = self._follow(run, fastest, max(PATH_SMOOTHING, self.spec.solver['final_smoothing']))
+        if path.converged or path.status in ('cancelled', 'time_budget'):
+            return path
+        if guide is not None and run.stats.get('guide_ratio', math.inf) <= GUIDE_RATIO:
+            return path  # the guide was tried first
+        # A step of the path failed (docs/method.md, "The path in the flight time"): the
+        # range then comes from the power-limited search.
+        guided = self._guided_solve(run, guide)
+        return path if guided is None else guided
+
+    def _guided_solve(self, run, guide=None):
         """
         Solve a free range and longitude at a fixed time guided by the power-limited search.
 
         The family of this problem is not walked (`smooth_in_range`); the power-limited
         problem with the same end conditions is searched over revolutions
-        (`revolution_search`), this problem solved over the range it returns at the fixed
-        time, and its range then freed from there (`_warm_end`). None when a step does not
-        converge: the caller then solves from the guess.
+        (`revolution_search`), and this problem solved by its stages from the range it
+        returns, the end conditions (the range, the longitude and the time) at
+        solver.smoothing before the switches are sharpened (`_smooth_end`): the trough of
+        the cost along the range nearest the power-limited optimum. None when a step does
+        not converge (not when the solve is stopped).
+
+        :param guide: the converged power-limited Solution of this spec, or None (solved
+            here).
         """
-        guide = PowerLimited(self.spec).solve(run, None)
+        guide = PowerLimited(self.spec).solve(run, None) if guide is None else guide
         if not guide.converged:
             return None
         geometry = guide.trajectory.geometry
-        flown = end_conditions.revolutions(geometry, geometry.kf)
-        fixed = self.spec.with_fixed_range(flown)
-        step = type(self)(fixed).solve(run.step(fixed), None)
-        if not step.converged:
+        guess = dataclasses.replace(self.spec, revolutions=end_conditions.revolutions(
+            geometry, geometry.kf))
+        guided = run.step(guess)
+        guided.certify = run.certify
+        solution = type(self)(guess)._from_power_limited(guided, None)
+        if not (solution.converged or solution.status in ('cancelled', 'time_budget')):
             return None
-        restart = step.restart_costates()  # seven costates, l_t
-        warm = np.concatenate([restart[:len(COSTATES)], [geometry.kf],
-                               restart[len(COSTATES):]])
-        solution = self._warm_end(run, warm)
-        if solution is None or not (solution.converged
-                                    or solution.status in ('cancelled', 'time_budget')):
-            return None
-        return solution
+        return dataclasses.replace(solution, spec=self.spec)
+
+    def _from_neighbour(self, run, warm):
+        """
+        Solve a free range and longitude at a fixed time from a neighbour at another time.
+
+        The neighbour's restart costates (seven costates, K_f, l_t: a sweep's warm start)
+        solve its own flight time at solver.final_smoothing; its switches are smoothed back
+        to PATH_SMOOTHING there (eps multiplied by 10 per correction), and the flight time
+        is then continued from it like the path from the fastest transfer (`_follow`).
+        """
+        solver = self.spec.solver
+        eps_s_scale = solver['eps_s'] / solver['smoothing'] ** 2
+        eps, path_eps = solver['final_smoothing'], max(PATH_SMOOTHING, solver['final_smoothing'])
+        problem = self._sharpening_problem(run, eps, eps_s_scale)
+        conditions = problem.conditions
+        warm = np.asarray(warm, dtype=float)
+        z = conditions.join(warm[problem.free], warm[len(COSTATES)], warm[len(COSTATES) + 1])
+        try:
+            end = problem.terminal_state(z)
+        except integrators.IntegrationError as error:
+            result = end_conditions.start_failed(run, z, error)
+            return self._finish(run, result, problem, warm[:len(COSTATES)], 'warm_start')
+        own_time = float(end.final[end.layout.states.index('t')])
+        conditions.time_of_flight = own_time
+        while eps < path_eps * (1.0 - 1e-9):
+            eps = min(path_eps, eps / SHARPENING_FACTOR)
+            if problem.spec.solver['integrator_tolerance'] != self._sharpening_tolerance(run, eps):
+                problem = self._sharpening_problem(run, eps, eps_s_scale)
+                conditions = problem.conditions
+                conditions.time_of_flight = own_time
+            problem.set_stage(1.0, 0.0, eps, 0.0, eps_s_scale * eps ** 2, 0.0)
+            result = run.continue_stage('smooth_switches', problem, problem.system(z), z,
+                                        run.stage_end_tolerance(), set_up=1)
+            if not result.converged:
+                return self._finish(run, result, problem.solved(result.z),
+                                    problem.full_costates(conditions.split(result.z)[0]),
+                                    'smooth_switches')
+            z = result.z
+        costates, k_final, l_t = conditions.split(z)
+        return self._follow(run, np.concatenate([problem.full_costates(costates),
+                                                 [k_final, l_t]]), path_eps)
+
+    def _follow(self, run, start, eps):
+        """
+        Continue the flight time from `start` at the smoothing eps, sharpen, polish, finish.
+
+        :param start: the minimum-time Solution, or the unknowns of a neighbour (solving its
+            own flight time at eps).
+        """
+        solver = self.spec.solver
+        eps_s_scale = solver['eps_s'] / solver['smoothing'] ** 2
+        problem = run.problem(lambda spec: self._end_at(spec, eps, eps_s_scale))
+        if isinstance(start, np.ndarray):
+            start = problem.conditions.join(start[problem.free], start[len(COSTATES)],
+                                            start[len(COSTATES) + 1])
+        result = run.follow_flight_time(problem, start)
+        return self._sharpen(run, result, problem, eps)
+
+    def _sharpen(self, run, result, problem, eps):
+        """
+        Sharpen the switches of an end-conditions solution at the smoothing eps, then polish.
+
+        eps is divided by 1/SHARPENING_FACTOR per correction (a residual homotopy from the
+        last solution) down to solver.final_smoothing, below SHARP_SMOOTHING at
+        SHARP_TOLERANCE; the result is polished at the requested integrator tolerance and
+        finished (certified when it converged).
+        """
+        solver = self.spec.solver
+        eps_s_scale = solver['eps_s'] / solver['smoothing'] ** 2
+        eps2 = solver['final_smoothing']
+        while result.converged and eps > eps2 * (1.0 + 1e-9):
+            eps = max(eps2, eps * SHARPENING_FACTOR)
+            if problem.spec.solver['integrator_tolerance'] != self._sharpening_tolerance(run, eps):
+                problem = self._sharpening_problem(run, eps, eps_s_scale)
+            problem.set_stage(1.0, 0.0, eps, 0.0, eps_s_scale * eps ** 2, 0.0)
+            result = run.continue_stage('sharpen_switches', problem, problem.system(result.z),
+                                        result.z, run.stage_end_tolerance(), set_up=1)
+        label = run.stages[-1]['stage']
+        if result.converged and run.polish:
+            fine = run.problem(self.end_shooting, coarse=False)
+            polished = run.continue_stage('polish', fine, fine.system(result.z, final=True),
+                                          result.z, None,
+                                          start=continuation.polish_start(result))
+            if polished.status == 'start_failed':  # the stage's Jacobian was too stale
+                polished = run.continue_stage('polish', fine, fine.system(result.z, final=True),
+                                              result.z, None)
+            result, problem, label = polished, fine, 'polish'
+        if result.converged and problem.conditions.free_range:
+            result = end_conditions.check_range_minimum(run, problem.conditions, result)
+        problem = problem.solved(result.z)
+        costates = problem.full_costates(problem.conditions.split(result.z)[0])
+        return self._finish(run, result, problem, costates, label)
+
+    def _ends_before_sharpening(self, plan):
+        """
+        Tell whether the end conditions' stage runs at solver.smoothing, before the sharpening.
+
+        A fuel-optimal transfer whose end is not the paper's, without a force that depends on
+        time or a shadow (those are brought in by `end_conditions.free_end_stage`): its
+        flight time and longitude move while the switches are still smooth, and the switches
+        are then sharpened with the end conditions held (`_sharpen`), instead of moving them
+        with the switches sharp (docs/validation.md, "The cheapest transfer in a given time").
+        """
+        return (plan is not None and len(plan) > 1 and self.regularised
+                and not end_conditions.paper(self.spec)
+                and not end_conditions.clocked(self.spec)
+                and not end_conditions.shadow_smoothings(self.spec))
+
+    def _smooth_end(self, run, start):
+        """Solve the end conditions at solver.smoothing from the paper's solution, sharpen."""
+        solver = self.spec.solver
+        eps = solver['smoothing']
+        eps_s_scale = solver['eps_s'] / eps ** 2
+        problem = run.problem(lambda spec: self._end_at(spec, eps, eps_s_scale))
+        conditions = problem.conditions
+        z0 = conditions.join(start, conditions.geometry.kf, 0.0)
+        try:
+            system = problem.system(z0)
+        except integrators.IntegrationError as error:
+            result = end_conditions.start_failed(run, z0, error)
+        else:
+            result = run.continue_stage(end_conditions.STAGE, problem, system, z0,
+                                        run.stage_end_tolerance(), set_up=1)
+        return self._sharpen(run, result, problem, eps)
+
+    def _sharpening_tolerance(self, run, eps):
+        """Integrator tolerance of a correction at the smoothing eps (SHARP_SMOOTHING)."""
+        coarse = run.coarse.solver['integrator_tolerance']
+        if eps < SHARP_SMOOTHING:
+            return min(coarse, max(SHARP_TOLERANCE, self.spec.solver['integrator_tolerance']))
+        return coarse
+
+    def _sharpening_problem(self, run, eps, eps_s_scale):
+        """Return the end-conditions shooting function at the smoothing eps, for corrections."""
+        tolerance = self._sharpening_tolerance(run, eps)
+        return run.problem(lambda spec: self._end_at(
+            spec.with_solver(integrator_tolerance=tolerance), eps, eps_s_scale))
+
+    def _end_at(self, spec, eps, eps_s_scale):
+        """Return the end-conditions shooting function of `spec` at the smoothing eps."""
+        return ConstantThrustEnd(spec, costate_scale(spec), self.throttle_form(),
+                                 self.regularised,
+                                 (1.0, 0.0, eps, 0.0, eps_s_scale * eps ** 2, 0.0))
 
     def end_shooting(self, spec):
         """Return the ConstantThrustEnd (shooting function of the end conditions) for `spec`."""
@@ -583,6 +840,9 @@ class ConstantThrust(contract.Problem):
         """
         paper = end_conditions.paper(self.spec)
         label, result, z = 'warm_start', None, None
+        early = self._ends_before_sharpening(plan)
+        if early:
+            plan = plan[:1]
         if plan is not None:
             problem = run.problem(self.shooting)
             z = warm[problem.free]
@@ -593,6 +853,8 @@ class ConstantThrust(contract.Problem):
                 if not result.converged:
                     break
                 z = result.z
+        if early and result.converged:
+            return self._smooth_end(run, z)
         if result is None or (result.converged and run.polish and paper):
             problem = run.problem(self.shooting, coarse=False)
             problem.set_stage(*final_path(self.stages()[-1][1]))

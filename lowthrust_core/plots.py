@@ -15,7 +15,8 @@ Figures of a solution directory, drawn with matplotlib's Agg backend (no display
   body and the target orbit to scale.
 
 `plot_sweep(csv_path)` draws the figure of a sweep (`sweep.run_sweep`): final mass and flight
-time against the swept parameter, failed members as red lines.
+time against the swept parameter, failed members as red lines; for a sweep of the fixed
+flight time, propellant and thrust arcs against it, the minimum-time transfer marked.
 
 Only `matplotlib.figure.Figure` is used (never pyplot), so plotting changes no global state
 and needs no display; every file is written to a temporary name and renamed into place.
@@ -54,6 +55,7 @@ THRUST_COLOR = 'tab:red'
 COAST_COLOR = 'tab:blue'
 TARGET_COLOR = 'tab:green'
 FAILED_COLOR = 'tab:red'
+FASTEST_COLOR = 'black'
 
 
 def figure_title(saved):
@@ -458,14 +460,20 @@ def plot_directory(directory):
     return plot_saved(storage.load(directory))
 
 
-def plot_sweep(csv_path, png_path=None, family_digest=None, title=None):
+def plot_sweep(csv_path, png_path=None, family_digest=None, title=None, fastest=None):
     """
     Plot final mass [kg] and flight time [days] against the swept parameter of a sweep CSV.
+
+    A sweep of the fixed flight time is the trade curve: propellant [kg] and the number of
+    thrust arcs against the flight time, with the minimum-time transfer it starts from
+    marked when known (docs/method.md, "The path in the flight time").
 
     :param csv_path: the CSV written by `sweep.run_sweep` (the parameter is its first column).
     :param png_path: output PNG (default: the CSV path with suffix .png).
     :param family_digest: plot only rows of this family_hash (default: the first row's).
     :param title: figure title (default: the CSV's stem).
+    :param fastest: the minimum-time transfer of a flight-time sweep (`SweepResult.fastest`:
+        time_of_flight_days, final_mass_kg), or None.
     :return: the PNG path.
     """
     csv_path = pathlib.Path(csv_path)
@@ -479,7 +487,10 @@ def plot_sweep(csv_path, png_path=None, family_digest=None, title=None):
     bad = [r[parameter] for r in rows if not r['converged']]
     figure = _new_figure(9, 6.5)
     axes = figure.subplots(2, 1, sharex=True)
-    panels = (('final_mass_kg', 'final mass [kg]'), ('time_of_flight_days', 'flight time [days]'))
+    timed = parameter == 'time_of_flight_days'
+    panels = ((('propellant_kg', 'propellant [kg]'), ('thrust_arcs', 'thrust arcs')) if timed
+              else (('final_mass_kg', 'final mass [kg]'),
+                    ('time_of_flight_days', 'flight time [days]')))
     for axis, (column, label) in zip(axes, panels):
         pairs = [(r[parameter], r[column]) for r in good if r[column] is not None]
         if pairs:
@@ -488,6 +499,14 @@ def plot_sweep(csv_path, png_path=None, family_digest=None, title=None):
             axis.axvline(value, color=FAILED_COLOR, linewidth=0.8, alpha=0.6)
         axis.set_ylabel(label, fontsize=FONT_SIZE)
         _style(axis)
+    if timed and fastest is not None:
+        days = fastest['time_of_flight_days']
+        propellant = fastest['initial_mass_kg'] - fastest['final_mass_kg']
+        axes[0].plot([days], [propellant], 'o', color=FASTEST_COLOR, markersize=6,
+                     label=f'minimum time: {days:.2f} days, {propellant:.1f} kg')
+        axes[0].legend(fontsize=FONT_SIZE)
+        for axis in axes:
+            axis.axvline(days, color=FASTEST_COLOR, linewidth=0.8, linestyle='--')
     axes[-1].set_xlabel(sweep.PARAMETERS.get(parameter, (None, parameter))[1],
                         fontsize=FONT_SIZE)
     failed = f', {len(bad)} failed (red)' if bad else ''

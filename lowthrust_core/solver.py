@@ -18,7 +18,7 @@ import time
 
 import numpy as np
 
-from . import continuation, integrators, problems, revolution_search
+from . import continuation, flight_time_path, integrators, problems, revolution_search
 from .solution import Solution
 
 CONTINUATION_TOLERANCE = 1e-10
@@ -116,6 +116,21 @@ class Run:
         self.spec = dataclasses.replace(self.spec, revolutions=float(revolutions))
         self.coarse = (self.spec.with_solver(integrator_tolerance=CONTINUATION_TOLERANCE)
                        if self.polish else self.spec)
+
+    def follow_flight_time(self, problem, start):
+        """
+        Continue a fixed-time, free-range problem in the flight time (`flight_time_path`).
+
+        Reached through the run, like `search_revolutions`, so that the continuation sits
+        above the problems in the module graph (docs/architecture.md, "Layers").
+
+        :param problem: the fixed-time, free-range, free-longitude shooting function
+            (coarse: continuation), its conditions at the requested flight time.
+        :param start: the converged minimum-time Solution over free revolutions, or the
+            unknowns (numpy array) of a neighbouring solution at another flight time.
+        :return: the ContinuationResult at the requested flight time.
+        """
+        return flight_time_path.follow_from(self, problem, start)
 
     def stage_end_tolerance(self):
         """Residual tolerance at the end of a continuation stage."""
@@ -250,7 +265,8 @@ class Run:
         if ratio is not None and ratio > 1.0:
             message += (f'; the power-limited rms acceleration is {ratio:.2f} times T/m0, so '
                         f'spacecraft.thrust_n may be too low for {binding_limit(spec)}')
-        elif spec.time_of_flight_days is not None and result.status == 'stalled':
+        elif (spec.time_of_flight_days is not None and result.status == 'stalled'
+              and 'minimum_time' not in self.stats):  # else the time is known feasible
             message += (f'; time_of_flight_days is fixed at {spec.time_of_flight_days:g} days: '
                         'if that is below the flight time of the fastest transfer (problem: '
                         'min_time), no transfer meets it')

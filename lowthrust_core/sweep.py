@@ -48,6 +48,10 @@ MAX_HALVINGS = 4
 """Default number of times the step to a failing member is halved (down to 1/16)."""
 MAX_SOLVES = 12
 """Most solves spent on one member (warm attempts, intermediates, cold restart)."""
+FASTEST = 'minimum_time'
+"""Key of the minimum-time transfer in the summary of a fixed-time, free-range fuel-optimal
+member solved from it (docs/method.md, "The path in the flight time") and in its costates
+record: the start of the trade curve of propellant against flight time."""
 SIGNIFICANT_DIGITS = 12
 """Grid values are rounded to this many significant digits (66 + 3 * 0.1 is 66.3)."""
 
@@ -263,6 +267,8 @@ class SweepResult:
     :ivar interrupted: True when stopped by KeyboardInterrupt before the end.
     :ivar error: why the executor stopped early (None when it did not).
     :ivar wall_time_s: wall time of the run [s].
+    :ivar fastest: the minimum-time transfer a member of a fixed-time family started from
+        (`FASTEST` of its summary: time_of_flight_days, final_mass_kg, revolutions), or None.
     """
 
     rows: list
@@ -273,6 +279,7 @@ class SweepResult:
     interrupted: bool = False
     error: str = None
     wall_time_s: float = 0.0
+    fastest: dict = None
 
     @property
     def converged(self):
@@ -349,6 +356,9 @@ def run_sweep(spec, parameter, values, out_dir='.', executor=None, workers=1, ch
         if own:
             executor.shutdown(wait=not result.interrupted, cancel_futures=True)
     position = {m['spec_hash']: m['index'] for m in members}
+    if result.fastest is None:
+        result.fastest = next((r[FASTEST] for r in records.values() if FASTEST in r
+                               and r.get('spec_hash') in position), None)
     if files.csv_path.exists():
         rows = files.compact(lambda row: (row['family_hash'] != family.digest,
                                           position.get(row['spec_hash'], len(members)),
@@ -426,10 +436,12 @@ def _run_chains(executor, chains, known, family, result, done, total):
                 result.error = f'{type(error).__name__}: {error}'
                 continue
             row = member_row(family.parameter, outcome, member['spec_hash'], family.digest)
-            family.files.append(row, {'spec_hash': member['spec_hash'],
-                                      family.parameter: member['value'],
-                                      'converged': outcome['converged'],
-                                      'costates': outcome['costates']})
+            record = {'spec_hash': member['spec_hash'], family.parameter: member['value'],
+                      'converged': outcome['converged'], 'costates': outcome['costates']}
+            fastest = (outcome['summary'] or {}).get(FASTEST)
+            if fastest is not None:
+                record[FASTEST] = result.fastest = fastest
+            family.files.append(row, record)
             result.solved += 1
             done += 1
             if outcome['anchor'] is not None:

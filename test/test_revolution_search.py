@@ -14,8 +14,8 @@ guess 70 (docs/validation.md, "End conditions").
 """
 
 import lowthrust_core as lc
-from lowthrust_core import (certificate, end_conditions, problems, revolution_search, solver,
-                            spec as spec_module)
+from lowthrust_core import (certificate, constant_thrust, end_conditions, problems,
+                            revolution_search, solver, spec as spec_module)
 from lowthrust_core.constant_thrust import ConstantThrustEnd, final_path
 from lowthrust_core.power_limited import costate_scale, PowerLimitedEnd
 import numpy as np
@@ -244,13 +244,20 @@ def mass_at_fixed_time_and_range(overrides, revolutions):
 
 @pytest.mark.slow
 def test_fuel_optimal_at_a_fixed_time_takes_its_revolutions_from_the_power_limited_search():
-    """Case C's data at 22.4 days: guided by the power-limited search, then freed locally."""
+    """
+    Case C's data at 22.4 days: guided by the power-limited search, then freed locally.
+
+    Its optimum needs 0.72 times T/m0 (`constant_thrust.GUIDE_RATIO`): no path from the
+    fastest transfer.
+    """
     overrides = ['time_of_flight_days=22.4']
     solution = lc.solve(lc.load(SEED_C, overrides + FREE))
     assert solution.converged, solution.message
     summary = solution.summary()
     stages = [stage['stage'] for stage in summary['stages']]
-    assert revolution_search.STAGE in stages and stages[-1] == 'warm_start'
+    assert solution.stats['guide_ratio'] <= constant_thrust.GUIDE_RATIO
+    assert revolution_search.STAGE in stages and 'flight_time' not in stages
+    assert stages[-1] == 'polish'
     assert summary['time_of_flight_days'] == pytest.approx(22.4, rel=1e-10)
     assert summary['range_curvature'] < 0.0
     best = summary['final_mass_kg']
