@@ -5,8 +5,9 @@ The start (docs/method.md, "The path in the flight time"): the minimum-time extr
 costates, scaled by alpha with l_t = (1 - alpha) T/c, is flown again by the fixed-time
 fuel-optimal equations with every terminal row scaled as derived, checked by propagating
 both systems. The path (slow): a request below the minimum time is refused with it; a
-request above it converges, is certified, is heavier than the minimum-time transfer, and no
-fixed range a quarter revolution either side does better at the same time.
+request above it, cancelled in the continuation of the flight time, reports where it stopped
+and resumes from its saved directory to a certified transfer heavier than the fastest (the
+independent fixed-range checks are in docs/validation.md: a solve each, too long for CI).
 """
 
 import json
@@ -85,13 +86,14 @@ def test_scaled_minimum_time_costates_fly_the_same_extremal():
 
 
 @pytest.mark.slow
-def test_below_the_minimum_time_is_refused_and_above_it_the_path_converges():
+def test_below_the_minimum_time_is_refused_and_a_cancel_in_the_path_resumes(tmp_path):
     """
-    Refused below T_min with T_min in the message; at T_min + 0.3 d converged, certified.
+    Refused below T_min with T_min in the message; above it cancelled in `flight_time`.
 
-    Independent check: the fixed-range fuel-optimal transfers at the same time over the
-    returned range +- 0.25 revolution (solved by their own stages, not by the path) are not
-    heavier, and the transfer is heavier than the minimum-time one.
+    The cancelled solve reports the stage and tau of the last progress line and no quantity
+    of another problem (the requested time marked fixed, the unreached mass null); the saved
+    directory holds the point reached (not zeros) and a warm start from it converges at the
+    requested time, certified, heavier than the minimum-time transfer and with coast arcs.
     """
     refused = lc.solve(spec_of(**SHORT, time_of_flight_days=1.0))
     assert refused.status == 'infeasible', refused.message
@@ -99,32 +101,6 @@ def test_below_the_minimum_time_is_refused_and_above_it_the_path_converges():
     assert match, refused.message
     fastest = refused.stats['minimum_time']
     assert float(match.group(1)) == pytest.approx(fastest['time_of_flight_days'], abs=0.005)
-    days = round(fastest['time_of_flight_days'] + 0.3, 3)
-    solution = lc.solve(spec_of(**SHORT, time_of_flight_days=days))
-    assert solution.converged, solution.message
-    summary = solution.summary()
-    assert summary['time_of_flight_days'] == pytest.approx(days, rel=1e-9)
-    assert solution.certificate['max_element_error'] <= 1e-6
-    assert summary['final_mass_kg'] > fastest['final_mass_kg'] + 1.0
-    assert summary['thrust_arc_count'] >= 2
-    for offset in (-0.25, 0.25):
-        fixed = spec_of(**{**SHORT, 'angular_range': 'fixed',
-                           'revolutions': summary['revolutions'] + offset},
-                        time_of_flight_days=days)
-        neighbour = lc.solve(fixed)
-        assert neighbour.converged, neighbour.message
-        assert neighbour.summary()['final_mass_kg'] <= summary['final_mass_kg'] + 1e-6
-
-
-@pytest.mark.slow
-def test_a_cancel_in_the_flight_time_stage_reports_it_and_resumes(tmp_path):
-    """
-    Cancelled in the middle of `flight_time`: the stage and tau of the last progress line.
-
-    No quantity of another problem (the requested time marked fixed, the unreached mass
-    null); the saved directory holds the point reached (not zeros) and a warm start from it
-    converges at the requested time.
-    """
     lines = []
 
     def progress(tau, residual, step, stage, propagations, detail):
@@ -134,6 +110,7 @@ def test_a_cancel_in_the_flight_time_stage_reports_it_and_resumes(tmp_path):
         return sum(line[0] == flight_time_path.STAGE for line in lines) >= 2
 
     days = 6.3
+    assert days > fastest['time_of_flight_days'] + 0.3
     solution = lc.solve(spec_of(**SHORT, time_of_flight_days=days), progress=progress,
                         cancel=cancel)
     assert solution.status == 'cancelled', solution.message
@@ -151,5 +128,8 @@ def test_a_cancel_in_the_flight_time_stage_reports_it_and_resumes(tmp_path):
     resumed = lc.solve(spec_of(**SHORT, time_of_flight_days=days),
                        initial_costates=restart['restart_costates'])
     assert resumed.converged, resumed.message
-    assert resumed.summary()['time_of_flight_days'] == pytest.approx(days, rel=1e-9)
+    summary = resumed.summary()
+    assert summary['time_of_flight_days'] == pytest.approx(days, rel=1e-9)
     assert resumed.certificate['max_element_error'] <= 1e-6
+    assert summary['final_mass_kg'] > fastest['final_mass_kg'] + 1.0
+    assert summary['thrust_arc_count'] >= 2
