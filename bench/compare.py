@@ -52,6 +52,8 @@ CASES = {
     'D': ('seed_ot_200rev.yaml', []),
     'OT80': ('seed_mintime_80rev.yaml', ['problem=fuel_optimal']),
     'A1000': ('seed_om_400rev.yaml', ['revolutions=1000']),
+    'OT80FREE': ('seed_mintime_80rev.yaml', ['problem=fuel_optimal', 'time_of_flight_days=99.395',
+                                             'angular_range=free', 'final_longitude=free']),
     'MTFREE70': ('seed_mintime_60rev.yaml', ['revolutions=70', 'angular_range=free',
                                              'final_longitude=free']),
     'MTFREE60': ('seed_mintime_60rev.yaml', ['revolutions=60', 'angular_range=free',
@@ -64,7 +66,8 @@ CASES = {
     'GTONONE': ('gto_geo_mintime.yaml', ['revolutions=null', 'solver.time_budget_s=3600']),
 }
 """Label -> (case file in config/transfers, overrides). The seed cases of bench/run.py, the
-80-revolution fuel-optimal case of bench/bench_constant_thrust.py, case A at 1000 rev,
+80-revolution fuel-optimal case of bench/bench_constant_thrust.py (and at 99.395 days over any
+number of revolutions, arriving anywhere: issue 18's case), case A at 1000 rev,
 minimum time over any number of revolutions on the Fig. 1 data from 60, 70 and 80 (the
 search, docs/method.md, section 9) and on the GTO-to-GEO data from 60, 80, 100 and no guess
 (which a base that requires `revolutions` refuses)."""

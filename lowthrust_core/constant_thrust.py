@@ -566,14 +566,14 @@ class ConstantThrust(contract.Problem):
             solution = self._guided_solve(run)
             return self._from_power_limited(run, None) if solution is None else solution
         guide = PowerLimited(self.spec).solve(run, None)
-        ratio = (thrust_screen(self.spec, guide.trajectory)[0] if guide.converged
-                 else math.inf)
+        ratio = thrust_screen(self.spec, guide.trajectory)[0] if guide.converged else None
         run.stats['guide_ratio'] = ratio
-        if ratio <= GUIDE_RATIO:
+        guided = ratio is not None and ratio <= GUIDE_RATIO
+        if guided:
             solution = self._guided_solve(run, guide)
             if solution is not None:
                 return solution
-        return self._from_fastest(run, guide)
+        return self._from_fastest(run, None if guided else guide)
 
     def _from_power_limited(self, run, warm):
         """Solve through the power-limited stage (from six warm costates, or none) and on."""
@@ -608,7 +608,7 @@ class ConstantThrust(contract.Problem):
         return (self.spec.angular_range == 'free' == self.spec.final_longitude
                 and not smooth_in_range(self.throttle_form()))
 
-    def _from_fastest(self, run, guide=None):
+    def _from_fastest(self, run, guide):
         """
         Solve a free range and longitude at a fixed time from the fastest transfer.
 
@@ -618,6 +618,10 @@ class ConstantThrust(contract.Problem):
         searched there (`solver.Run.follow_flight_time`), the switches sharpened to
         solver.final_smoothing and the result polished (docs/method.md, "The path in the
         flight time").
+
+        :param guide: the power-limited Solution of this spec that guides the solve when a
+            step of the path fails (`_guided_solve`), or None: no such fallback (the guide
+            was tried first).
         """
         fastest_spec = dataclasses.replace(self.spec, problem=MinimumTime.name,
                                            time_of_flight_days=None)
@@ -648,8 +652,8 @@ class ConstantThrust(contract.Problem):
         path = self._follow(run, fastest, max(PATH_SMOOTHING, self.spec.solver['final_smoothing']))
         if path.converged or path.status in ('cancelled', 'time_budget'):
             return path
-        if guide is not None and run.stats.get('guide_ratio', math.inf) <= GUIDE_RATIO:
-            return path  # the guide was tried first
+        if guide is None:
+            return path
         # A step of the path failed (docs/method.md, "The path in the flight time"): the
         # range then comes from the power-limited search.
         guided = self._guided_solve(run, guide)
@@ -713,8 +717,13 @@ class ConstantThrust(contract.Problem):
                 conditions = problem.conditions
                 conditions.time_of_flight = own_time
             problem.set_stage(1.0, 0.0, eps, 0.0, eps_s_scale * eps ** 2, 0.0)
-            result = run.continue_stage('smooth_switches', problem, problem.system(z), z,
-                                        run.stage_end_tolerance(), set_up=1)
+            try:
+                system = problem.system(z)
+            except integrators.IntegrationError as error:
+                result = end_conditions.start_failed(run, z, error)
+            else:
+                result = run.continue_stage('smooth_switches', problem, system, z,
+                                            run.stage_end_tolerance(), set_up=1)
             if not result.converged:
                 return self._finish(run, result, problem.solved(result.z),
                                     problem.full_costates(conditions.split(result.z)[0]),
@@ -757,17 +766,26 @@ class ConstantThrust(contract.Problem):
             if problem.spec.solver['integrator_tolerance'] != self._sharpening_tolerance(run, eps):
                 problem = self._sharpening_problem(run, eps, eps_s_scale)
             problem.set_stage(1.0, 0.0, eps, 0.0, eps_s_scale * eps ** 2, 0.0)
-            result = run.continue_stage('sharpen_switches', problem, problem.system(result.z),
-                                        result.z, run.stage_end_tolerance(), set_up=1)
+            try:
+                system = problem.system(result.z)
+            except integrators.IntegrationError as error:  # stopped, or no propagation
+                result = end_conditions.start_failed(run, result.z, error)
+                break
+            result = run.continue_stage('sharpen_switches', problem, system, result.z,
+                                        run.stage_end_tolerance(), set_up=1)
         label = run.stages[-1]['stage']
         if result.converged and run.polish:
             fine = run.problem(self.end_shooting, coarse=False)
-            polished = run.continue_stage('polish', fine, fine.system(result.z, final=True),
-                                          result.z, None,
-                                          start=continuation.polish_start(result))
-            if polished.status == 'start_failed':  # the stage's Jacobian was too stale
+            start = continuation.polish_start(result)
+            try:
                 polished = run.continue_stage('polish', fine, fine.system(result.z, final=True),
-                                              result.z, None)
+                                              result.z, None, start=start)
+                if polished.status == 'start_failed':  # the stage's Jacobian was too stale
+                    polished = run.continue_stage('polish', fine,
+                                                  fine.system(result.z, final=True),
+                                                  result.z, None)
+            except integrators.IntegrationError as error:
+                polished = end_conditions.start_failed(run, result.z, error)
             result, problem, label = polished, fine, 'polish'
         if result.converged and problem.conditions.free_range:
             result = end_conditions.check_range_minimum(run, problem.conditions, result)

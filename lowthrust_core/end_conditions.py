@@ -54,6 +54,10 @@ class EndConditions:
         self.time_costate = self.timed or self.clocked  # l_t is an unknown
         self.time_of_flight = (spec.time_of_flight_days * 86400.0 / spec.units.time_s
                                if self.timed else None)
+        # The row t(K_f) = T relative to the requested time: t(K_f) is known to a few 1e-13
+        # of itself at an integrator tolerance of 1e-14 (the GTO transfer in 80 days: noise
+        # of 5e-10 TU), above the residual tolerance in absolute terms.
+        self.time_scale = 1.0 / self.time_of_flight if self.timed else None
         self.geometry = geometry
         self.arrival_longitude = geometry.kf  # L0 + 2 pi N: K0 = L0 and L_K(K0) = 0
         self.unknowns = (tuple(costate_names) + ((K_FINAL,) if self.free_range else ())
@@ -119,8 +123,8 @@ class EndConditions:
                     value += end.final[index['l_LK']]
                     gradient[index['l_LK']] += 1.0
             elif row == 't':
-                value = end.final[index['t']] - self.time_of_flight
-                gradient[index['t']] = 1.0
+                value = (end.final[index['t']] - self.time_of_flight) * self.time_scale
+                gradient[index['t']] = self.time_scale
             else:  # LK (fixed range), l_LK, l_m, l_t (clocked, free time): zero at the end
                 value = end.final[index[row]]
                 gradient[index[row]] = 1.0

@@ -42,8 +42,9 @@ class TimeAndRange:
     f(c, tau) = R~(c, K(tau); T(tau)) - (1 - tau) R~(c_start, K_a; T_a), with
     T(tau) = T_a + tau (T_b - T_a), the range in proportion, K(tau) - K0 = (K_a - K0)
     T(tau)/T_a, R~ the terminal residual without its H row and c the unknowns without K_f:
-    zero at c_start for tau = 0. Only the time row depends on T explicitly, so
-    df/dtau = dR~/dK_f dK/dtau - (T_b - T_a) e_t + R~(c_start; T_a).
+    zero at c_start for tau = 0. Only the time row, (t(K_f) - T) s with s the conditions'
+    constant `time_scale`, depends on T explicitly, so
+    df/dtau = dR~/dK_f dK/dtau - (T_b - T_a) s e_t + R~(c_start; T_a).
 
     :param problem: a fixed-time, free-range shooting function (`shoot`,
         `terminal_residual`, `conditions` with `time_of_flight`).
@@ -71,7 +72,7 @@ class TimeAndRange:
         self.at(0.0)
         self.offset = problem.terminal_residual(np.asarray(z_start, dtype=float))[self.rows]
         self.explicit = -self.offset
-        self.explicit[time_row] += self.t_b - self.t_a
+        self.explicit[time_row] += (self.t_b - self.t_a) * conditions.time_scale
         self.k_rate = (self.k_a - self.k0) * (self.t_b - self.t_a) / self.t_a
 
     def k_final(self, tau):

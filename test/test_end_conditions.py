@@ -125,7 +125,10 @@ def test_flight_time_fixed_at_the_free_time_optimum_gives_it_back(paper):
     summary = solution.summary()
     assert_allclose(summary['energy_cost_m2_s3'], energy(paper), rtol=1e-9)
     assert abs(summary['time_costate']) <= 1e-8
-    assert_allclose(summary['time_of_flight_days'], days, rtol=1e-12)
+    # the row t(K_f) = T is relative to T (end_conditions.EndConditions.time_scale): met to
+    # the residual tolerance of the solve, relative
+    tolerance = solution.spec.solver['residual_tolerance']
+    assert_allclose(summary['time_of_flight_days'], days, rtol=tolerance)
 
 
 def test_free_end_names_its_unknowns_and_conditions():
