@@ -67,7 +67,8 @@ CASES = {
 }
 """Label -> (case file in config/transfers, overrides). The seed cases of bench/run.py, the
 80-revolution fuel-optimal case of bench/bench_constant_thrust.py (and at 99.395 days over any
-number of revolutions, arriving anywhere: issue 18's case), case A at 1000 rev,
+number of revolutions, arriving anywhere: docs/validation.md, "The cheapest transfer in a
+given time"), case A at 1000 rev,
 minimum time over any number of revolutions on the Fig. 1 data from 60, 70 and 80 (the
 search, docs/method.md, section 9) and on the GTO-to-GEO data from 60, 80, 100 and no guess
 (which a base that requires `revolutions` refuses)."""
