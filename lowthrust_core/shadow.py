@@ -142,20 +142,21 @@ class _Shadow:
                    float(spec.solver[SMOOTHING])))
 
     @classmethod
-    def factor(cls, x, K, parameters, t):
-        """Smoothed shadow factor nu at x, K and flight time t [TU] (heyoka expression)."""
+    def _geometry(cls, x, K, parameters, t):
+        """(spacecraft, Sun, Earth radius, Sun radius, smoothing) as heyoka expressions."""
         earth_radius, sun_radius, smoothing = parameters[cls._RADII:cls._RADII + 3]
         sun = ephemeris.sun_ellipse(t, parameters[len(ephemeris.TIME_PARAMETERS):cls._RADII])
-        return smoothed_factor(cls.model, third_body.position(x, K), sun, earth_radius,
-                               sun_radius, smoothing)
+        return third_body.position(x, K), sun, earth_radius, sun_radius, smoothing
+
+    @classmethod
+    def factor(cls, x, K, parameters, t):
+        """Smoothed shadow factor nu at x, K and flight time t [TU] (heyoka expression)."""
+        return smoothed_factor(cls.model, *cls._geometry(x, K, parameters, t))
 
     @classmethod
     def edges(cls, x, K, parameters, t):
         """Expressions of x, K, t whose zeros must end an integrator step (`edge_levels`)."""
-        earth_radius, sun_radius, smoothing = parameters[cls._RADII:cls._RADII + 3]
-        sun = ephemeris.sun_ellipse(t, parameters[len(ephemeris.TIME_PARAMETERS):cls._RADII])
-        return edge_levels(cls.model, third_body.position(x, K), sun, earth_radius,
-                           sun_radius, smoothing)
+        return edge_levels(cls.model, *cls._geometry(x, K, parameters, t))
 
     @classmethod
     def hard(cls, r, values, t):

@@ -99,25 +99,27 @@ class TurningShadow:
         return (0.01 * spec.solver['eclipse_smoothing'],)
 
     @staticmethod
-    def factor(x, K, parameters, t):
-        """Return 1 - behind x inside, each a tanh step of width eps [DU]."""
-        (eps,) = parameters
+    def _along_off(x, K, t):
+        """Distances [DU] along the Sun's direction and off its line through the Earth."""
         r = dynamics.position(x, K)
         sun = (hy.cos(SUN_RATE * t), hy.sin(SUN_RATE * t), 0.0)
         along = sum(a * b for a, b in zip(r, sun))
-        off = hy.sqrt(sum(a * a for a in r) - along ** 2)
+        return along, hy.sqrt(sum(a * a for a in r) - along ** 2)
+
+    @classmethod
+    def factor(cls, x, K, parameters, t):
+        """Return 1 - behind x inside, each a tanh step of width eps [DU]."""
+        (eps,) = parameters
+        along, off = cls._along_off(x, K, t)
         behind = 0.5 * (1.0 + hy.tanh(-along / eps))
         inside = 0.5 * (1.0 + hy.tanh((EARTH_RADIUS - off) / eps))
         return 1.0 - behind * inside
 
-    @staticmethod
-    def edges(x, K, parameters, t):
+    @classmethod
+    def edges(cls, x, K, parameters, t):
         """Levels +-EDGE_LEVEL eps of both tanh arguments: a step ends there (`forces`)."""
         (eps,) = parameters
-        r = dynamics.position(x, K)
-        sun = (hy.cos(SUN_RATE * t), hy.sin(SUN_RATE * t), 0.0)
-        along = sum(a * b for a, b in zip(r, sun))
-        off = hy.sqrt(sum(a * a for a in r) - along ** 2)
+        along, off = cls._along_off(x, K, t)
         level = shadow.EDGE_LEVEL * eps
         return (along - level, along + level, EARTH_RADIUS - off - level,
                 EARTH_RADIUS - off + level)
