@@ -5,18 +5,25 @@ Run from the repository root:
 
     .venv/bin/python bench/sky_cost.py            # case C, J2 vs J2 + Sun + Moon at 2027-03-20
     .venv/bin/python bench/sky_cost.py --shadow   # ... + the conical shadow
+    .venv/bin/python bench/sky_cost.py --before   # ... + the sky with heyoka's var_ode_sys
     .venv/bin/python bench/sky_cost.py --case seed_ot_10rev.yaml --sky third_body.sun=true
 
 The case is solved once with J2 only (its fuel-optimal solution); then the shooting function
 of the end conditions' stage (`constant_thrust.ConstantThrustEnd`, the one that carries the
 sky) is built for the spec with J2 only and for the spec with J2 and the sky, and one
 propagation of each (with variational equations: `end_state`; without: `terminal_state`)
-from that solution is timed, fastest of REPEAT interleaved runs. Printed: the compile time
-of each system (every integrator and function the shooting function builds), the
-integrator steps, the wall time per propagation and the ratio sky / J2, with the load
-average (the machine is shared: only the same-run ratio means something). The spec refuses
-`eclipses` for now (docs/validation.md, "The Earth's shadow in the seed cases"): --shadow
-adds the conical shadow to the sky's forces directly (`forces.active`), as the tests do.
+from that solution is timed, fastest of REPEAT interleaved runs. With --before, a third
+system: the sky's variational equations built by heyoka's `var_ode_sys` as before
+2026-12-22 (the solver now builds them from the explicit Jacobian,
+`integrators.variational_equations`); its residual-only propagation is the sky's.
+
+Printed: the compile time of each system (every integrator and function the shooting
+function builds), the length of heyoka's decomposition of the variational and of the
+residual-only integrator (operations), the integrator steps, the wall time per propagation
+and per step and the ratio to J2, with the load average (the machine is shared: only the
+same-run ratio means something). The spec refuses `eclipses` for now (docs/validation.md,
+"The Earth's shadow in the seed cases"): --shadow adds the conical shadow to the sky's
+forces directly (`forces.active`), as the tests do.
 """
 
 import argparse
@@ -28,7 +35,8 @@ import time
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-import lowthrust_core as lc  # noqa: E402 - the repository root is put on the path first
+import heyoka as hy  # noqa: E402 - the repository root is put on the path first
+import lowthrust_core as lc  # noqa: E402
 from lowthrust_core import constant_thrust, forces, integrators, shadow  # noqa: E402
 from lowthrust_core.power_limited import costate_scale  # noqa: E402
 
@@ -38,6 +46,7 @@ SKY = ('epoch_utc=2027-03-20T12:00:00', 'third_body.sun=true', 'third_body.moon=
 """The sky of the default run."""
 REPEAT = 3
 """Interleaved repetitions of each propagation; the fastest is kept."""
+KINDS = ('end_state', 'terminal_state')
 
 
 def shooting(spec, costates):
@@ -48,6 +57,19 @@ def shooting(spec, costates):
     shoot.terminal_state(z)  # compiles the extremal too
     shoot.end_state(z)  # and the variational system
     return shoot, z, sum(integrators.COMPILE_SECONDS.values()) - before
+
+
+def heyoka_variational(system, arguments, perturbations):
+    """The variational system as before 2026-12-22: heyoka's var_ode_sys for every system."""
+    return hy.var_ode_sys(system, arguments, order=1)
+
+
+def operations(shoot):
+    """Decomposition lengths of the variational and of the residual-only integrator."""
+    extremal = integrators.constant_thrust_extremal(
+        shoot.spec.solver['integrator_tolerance'], shoot.form, shoot.regularised,
+        shoot.homotopy, shoot.perturbations, shoot.timed)
+    return len(shoot.compiled.integrator.decomposition), len(extremal.integrator.decomposition)
 
 
 def timed(call):
@@ -63,6 +85,8 @@ def main():
     parser.add_argument('--case', default='seed_ot_20rev.yaml')
     parser.add_argument('--sky', action='append', default=None, metavar='KEY=VALUE')
     parser.add_argument('--shadow', action='store_true', help='add the conical shadow')
+    parser.add_argument('--before', action='store_true',
+                        help="also the sky with heyoka's var_ode_sys (the form before)")
     args = parser.parse_args()
     if args.shadow:
         steady = forces.active
@@ -74,22 +98,32 @@ def main():
     print(f'{args.case} with J2: converged {solution.converged}, '
           f'{solution.summary()["final_mass_kg"]:.4f} kg; sigma {costate_scale(base):.6g}')
     systems = {}
-    for label, spec in (('j2', base), ('sky', sky)):
+    labels = (('j2', base), ('sky', sky)) + ((('sky_before', sky),) if args.before else ())
+    for label, spec in labels:
+        if label == 'sky_before':
+            integrators.constant_thrust_variational.cache_clear()
+            explicit, integrators._variational = integrators._variational, heyoka_variational
         systems[label] = shooting(spec, solution.costates)
-        print(f'{label}: compile {systems[label][2]:.1f} s')
+        if label == 'sky_before':
+            integrators._variational = explicit
+        ops = operations(systems[label][0])
+        print(f'{label}: compile {systems[label][2]:.1f} s, operations {ops[0]} (variational) '
+              f'/ {ops[1]} (residual-only)', flush=True)
     best = {}
     for _ in range(REPEAT):
         for label, (shoot, z, _) in systems.items():
-            for kind in ('end_state', 'terminal_state'):
+            for kind in KINDS:
                 seconds, _ = timed(lambda: getattr(shoot, kind)(z))
                 steps = shoot.last_steps
                 key = (label, kind)
                 best[key] = min(best.get(key, (float('inf'), 0)), (seconds, steps))
     print(f'load average {os.getloadavg()[0]:.2f}')
-    for kind in ('end_state', 'terminal_state'):
-        j2, with_sky = best[('j2', kind)], best[('sky', kind)]
-        print(f'{kind}: j2 {j2[0]:.3f} s, sky {with_sky[0]:.3f} s (variational steps '
-              f'{j2[1]} / {with_sky[1]}), ratio {with_sky[0] / j2[0]:.2f}')
+    for kind in KINDS:
+        j2 = best[('j2', kind)]
+        for label in systems:
+            seconds, steps = best[(label, kind)]
+            print(f'{kind} {label}: {seconds:.3f} s, variational steps {steps}, '
+                  f'{1e3 * seconds / steps:.3f} ms/step, ratio to j2 {seconds / j2[0]:.2f}')
 
 
 if __name__ == '__main__':

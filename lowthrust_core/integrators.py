@@ -96,6 +96,54 @@ class Compiled:
     functions: dict
 
 
+def variational_equations(system, arguments):
+    """
+    First-order variational equations of a clocked system, through its explicit Jacobian.
+
+    The system [(x_i, f_i)] with the sensitivities S_ij = dx_i/da_j of the arguments a_j
+    (states at departure, or runtime parameters), row-major after the states as heyoka's
+    `var_ode_sys` orders them: S_ij' = sum_k (df_i/dx_k) S_kj (+ df_i/da_j for a parameter).
+    The same equations as `var_ode_sys`, in another form: heyoka's variational system
+    differentiates every node of the right-hand sides along each argument, so the Sun's and
+    the Moon's series, functions of t alone, are differentiated once per argument; here the
+    Jacobian is differentiated once (`hy.diff_tensors`) and multiplied by S
+    (docs/benchmarks.md, "The sky's cost"). The initial sensitivities are the caller's
+    (`Layout.initial_state`).
+
+    :return: the list of (variable, right-hand side) pairs, states first.
+    """
+    variables = [v for v, _ in system]
+    parameters = [a for a in arguments if a not in variables]
+    jacobian = np.array(hy.diff_tensors([f for _, f in system], variables + parameters,
+                                        diff_order=1).jacobian)
+    zero = hy.expression(0.0)
+    n = len(variables)
+    sensitivities = [[hy.expression(f'd_{i}_{j}') for j in range(len(arguments))]
+                     for i in range(n)]
+    rates = []
+    for i in range(n):
+        for j, argument in enumerate(arguments):
+            terms = [jacobian[i, k] * sensitivities[k][j] for k in range(n)
+                     if jacobian[i, k] != zero]
+            if argument in parameters and jacobian[i, n + parameters.index(argument)] != zero:
+                terms.append(jacobian[i, n + parameters.index(argument)])
+            rates.append((sensitivities[i][j], hy.sum(terms) if terms else zero))
+    return list(system) + rates
+
+
+def _variational(system, arguments, perturbations):
+    """Variational system: heyoka's `var_ode_sys`, or `variational_equations` if clocked."""
+    if clocked(perturbations):
+        return variational_equations(system, arguments)
+    return hy.var_ode_sys(system, arguments, order=1)
+
+
+def _seed_state(variational, count):
+    """Initial state of a new variational integrator (its users set it): 1, then zeros."""
+    size = count if isinstance(variational, hy.var_ode_sys) else len(variational)
+    return [1.0] + [0.0] * (size - 1)
+
+
 def _timed(key, build):
     started = time.perf_counter()
     value = build()
@@ -256,11 +304,12 @@ def power_limited_variational(tolerance, perturbations=(), timed=False):
             system = system + [(hy.make_vars('t'), dynamics.time_rate(x, hy.time))]
             arguments.append(par[TIME_COSTATE])
             states = states + ('t',)
-        variational = hy.var_ode_sys(system, arguments, order=1)
+        variational = _variational(system, arguments, perturbations)
         layout = Layout(states, parameters,
                         COSTATES + ((TIME_COSTATE,) if timed or clock is not None else ()))
         integrator = compile_cache.taylor_adaptive(
-            variational, [1.0] + [0.0] * (len(states) - 1), tol=tolerance, compact_mode=True,
+            variational, _seed_state(variational, len(states)), tol=tolerance,
+            compact_mode=True,
             pars=[1.0] * len(parameters), **_edge_option(perturbations, parameters))
         return Compiled(integrator, layout, {})
     return _timed(('power_limited_variational', tolerance, perturbations, timed), build)
@@ -523,9 +572,10 @@ def constant_thrust_variational(tolerance, throttle_form, regularised, homotopy=
         variables = [v for v, _ in system]
         arguments = [variables[layout.index(name)] if name in layout.states
                      else layout.par(name) for name in layout.arguments]
-        variational = hy.var_ode_sys(system, arguments, order=1)
+        variational = _variational(system, arguments, perturbations)
         integrator = compile_cache.taylor_adaptive(
-            variational, [1.0] + [0.0] * (len(system) - 1), tol=tolerance, compact_mode=True,
+            variational, _seed_state(variational, len(system)), tol=tolerance,
+            compact_mode=True,
             t_events=_events(regularised, K, perturbations, timed))
         rhs = compile_cache.cfunc([r for _, r in system], vars=variables)
         return Compiled(integrator, layout, {'rhs': rhs})

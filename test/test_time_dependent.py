@@ -272,6 +272,32 @@ def test_time_independent_forces_compile_the_equations_of_before(key, timed):
 
 # ---- the shooting Jacobians of a clocked system -------------------------------------------
 
+def test_explicit_jacobian_variations_equal_heyokas():
+    """A clocked system's variational equations from its Jacobian are heyoka's var_ode_sys."""
+    _, lam, _, parameters, system, clock = integrators._power_limited_system(SHADOWED, False)
+    arguments = list(lam) + [clock[1]]
+    explicit = integrators.variational_equations(system, arguments)
+    reference = hy.var_ode_sys(system, arguments, order=1)
+    assert [v for v, _ in explicit][:len(system)] == [v for v, _ in system]
+    values = {'sigma': 1.3, 'j2_r2': 1e-3, 'push_accel': PUSH, 'push_rate': RATE,
+              'test_shadow_smoothing': 0.05}
+    pars = [values[name] for name in parameters]
+    start = np.array([1.0, 0.1, -0.05, 0.1, 0.05, 0.2,  # x: an inclined ellipse
+                      0.3, -0.2, 0.1, 0.05, -0.1, 0.02, 5.0, 0.3])  # lambda, t, l_t
+    ends = []
+    for variational in (explicit, reference):
+        integrator = hy.taylor_adaptive(variational, [0.0] * len(explicit), tol=1e-15,
+                                        compact_mode=True, pars=pars)
+        seeds = np.zeros((len(system), len(arguments)))
+        seeds[6:12, :6] = np.eye(6)  # lambda and l_t at departure
+        seeds[13, 6] = 1.0
+        integrator.state[:] = np.concatenate([start, seeds.ravel()])
+        integrators.check_outcome(integrator.propagate_until(2.0), 'variations')
+        ends.append(integrator.state.copy())
+    assert np.max(np.abs(ends[0][len(system):])) > 1.0  # the sensitivities grew
+    assert_allclose(ends[0], ends[1], rtol=1e-11, atol=1e-12 * np.max(np.abs(ends[1])))
+
+
 def _both(monkeypatch):
     monkeypatch.setattr(forces, 'active',
                         lambda spec: ACTIVE(spec) + (TurningPush, TurningShadow))
