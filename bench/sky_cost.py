@@ -7,6 +7,7 @@ Run from the repository root:
     .venv/bin/python bench/sky_cost.py --shadow   # ... + the conical shadow
     .venv/bin/python bench/sky_cost.py --before   # ... + the sky with heyoka's var_ode_sys
     .venv/bin/python bench/sky_cost.py --case seed_ot_10rev.yaml --sky third_body.sun=true
+    .venv/bin/python bench/sky_cost.py --moon-threshold 1e-5 --costates /tmp/c.npy
 
 The case is solved once with J2 only (its fuel-optimal solution); then the shooting function
 of the end conditions' stage (`constant_thrust.ConstantThrustEnd`, the one that carries the
@@ -21,12 +22,17 @@ Printed: the compile time of each system (every integrator and function the shoo
 function builds), the length of heyoka's decomposition of the variational and of the
 residual-only integrator (operations), the integrator steps, the wall time per propagation
 and per step and the ratio to J2, with the load average (the machine is shared: only the
-same-run ratio means something). The spec refuses `eclipses` for now (docs/validation.md,
-"The Earth's shadow in the seed cases"): --shadow adds the conical shadow to the sky's
-forces directly (`forces.active`), as the tests do.
+same-run ratio means something; the CPU time of the propagating thread, less sensitive to
+the other jobs, is printed beside the wall time). The spec refuses `eclipses` for now
+(docs/validation.md, "The Earth's shadow in the seed cases"): --shadow sets the conical
+shadow on the spec directly (`dataclasses.replace`). --moon-threshold flies ELP2000 at
+another truncation than `ephemeris.MOON_THRESHOLD`; --costates keeps the J2 solution's
+costates in a file (solved once, read by the next runs).
 """
 
 import argparse
+import dataclasses
+import functools
 import os
 import pathlib
 import sys
@@ -37,8 +43,8 @@ sys.path.insert(0, str(ROOT))
 
 import heyoka as hy  # noqa: E402 - the repository root is put on the path first
 import lowthrust_core as lc  # noqa: E402
-from lowthrust_core import constant_thrust, forces, integrators, shadow  # noqa: E402
-from lowthrust_core.power_limited import costate_scale  # noqa: E402
+from lowthrust_core import constant_thrust, ephemeris, integrators  # noqa: E402
+import numpy as np  # noqa: E402
 
 TRANSFERS = ROOT / 'config' / 'transfers'
 EARTH_J2 = 'central_body.j2=1.08262668e-3'
@@ -50,17 +56,22 @@ KINDS = ('end_state', 'terminal_state')
 
 
 def shooting(spec, costates):
-    """Return the end conditions' shooting function of a spec, its start and compile time."""
-    before = sum(integrators.COMPILE_SECONDS.values())
+    """
+    Return the end conditions' shooting function of a spec, its start and compile time.
+
+    The compile time: that of every system built (or rebuilt) here (`COMPILE_SECONDS`).
+    """
+    before = dict(integrators.COMPILE_SECONDS)
     shoot = constant_thrust.FuelOptimal(spec).end_shooting(spec)
     z = shoot.conditions.join(costates[shoot.free], shoot.geometry.kf, 0.0)
     shoot.terminal_state(z)  # compiles the extremal too
     shoot.end_state(z)  # and the variational system
-    return shoot, z, sum(integrators.COMPILE_SECONDS.values()) - before
+    return shoot, z, sum(seconds for key, seconds in integrators.COMPILE_SECONDS.items()
+                         if before.get(key) != seconds)
 
 
 def heyoka_variational(system, arguments, perturbations):
-    """The variational system as before 2026-12-22: heyoka's var_ode_sys for every system."""
+    """Build the variational system as before 2026-12-22: heyoka's var_ode_sys always."""
     return hy.var_ode_sys(system, arguments, order=1)
 
 
@@ -73,10 +84,22 @@ def operations(shoot):
 
 
 def timed(call):
-    """Return the wall time [s] of call(), and its result."""
-    started = time.perf_counter()
-    result = call()
-    return time.perf_counter() - started, result
+    """Return the wall time [s] and the thread's CPU time [s] of call()."""
+    started, cpu = time.perf_counter(), time.thread_time()
+    call()
+    return time.perf_counter() - started, time.thread_time() - cpu
+
+
+def j2_costates(spec, path):
+    """Return the costates of the J2 solution: solved, or read from `path` if given."""
+    if path is not None and os.path.exists(path):
+        return np.load(path)
+    solution = lc.solve(spec, certify=False)
+    print(f'with J2: converged {solution.converged}, '
+          f'{solution.summary()["final_mass_kg"]:.4f} kg')
+    if path is not None:
+        np.save(path, solution.costates)
+    return solution.costates
 
 
 def main():
@@ -87,43 +110,51 @@ def main():
     parser.add_argument('--shadow', action='store_true', help='add the conical shadow')
     parser.add_argument('--before', action='store_true',
                         help="also the sky with heyoka's var_ode_sys (the form before)")
+    parser.add_argument('--moon-threshold', type=float, default=None)
+    parser.add_argument('--costates', default=None, help='file of the J2 costates (.npy)')
     args = parser.parse_args()
-    if args.shadow:
-        steady = forces.active
-        forces.active = lambda spec: steady(spec) + ((shadow.Conical,) if spec.time_dependent
-                                                     else ())
+    if args.moon_threshold is not None:
+        ephemeris.moon_position = functools.partial(ephemeris.moon_position,
+                                                    thresh=args.moon_threshold)
     base = lc.load(TRANSFERS / args.case, [EARTH_J2])
     sky = lc.load(TRANSFERS / args.case, [EARTH_J2, *(args.sky or SKY)])
-    solution = lc.solve(base, certify=False)
-    print(f'{args.case} with J2: converged {solution.converged}, '
-          f'{solution.summary()["final_mass_kg"]:.4f} kg; sigma {costate_scale(base):.6g}')
+    if args.shadow:
+        sky = dataclasses.replace(sky, eclipses='conical')
+    print(f'{args.case}, sky: {", ".join(args.sky or SKY)}'
+          f'{", conical shadow" if args.shadow else ""}; Moon at '
+          f'{args.moon_threshold or ephemeris.MOON_THRESHOLD:g}')
+    costates = j2_costates(base, args.costates)
     systems = {}
     labels = (('j2', base), ('sky', sky)) + ((('sky_before', sky),) if args.before else ())
     for label, spec in labels:
         if label == 'sky_before':
             integrators.constant_thrust_variational.cache_clear()
             explicit, integrators._variational = integrators._variational, heyoka_variational
-        systems[label] = shooting(spec, solution.costates)
+        started = time.perf_counter()
+        shoot, z, compile_s = shooting(spec, costates)
+        systems[label] = shoot, z
+        build = time.perf_counter() - started
         if label == 'sky_before':
             integrators._variational = explicit
-        ops = operations(systems[label][0])
-        print(f'{label}: compile {systems[label][2]:.1f} s, operations {ops[0]} (variational) '
-              f'/ {ops[1]} (residual-only)', flush=True)
+        ops = operations(shoot)
+        print(f'{label}: compile {compile_s:.1f} s (with the first runs {build:.1f} s), '
+              f'operations {ops[0]} (variational) / {ops[1]} (residual-only)', flush=True)
     best = {}
     for _ in range(REPEAT):
-        for label, (shoot, z, _) in systems.items():
+        for label, (shoot, z) in systems.items():
             for kind in KINDS:
-                seconds, _ = timed(lambda: getattr(shoot, kind)(z))
-                steps = shoot.last_steps
+                wall, cpu = timed(lambda: getattr(shoot, kind)(z))
                 key = (label, kind)
-                best[key] = min(best.get(key, (float('inf'), 0)), (seconds, steps))
+                old = best.get(key, (float('inf'), float('inf'), 0))
+                best[key] = (min(old[0], wall), min(old[1], cpu), shoot.last_steps)
     print(f'load average {os.getloadavg()[0]:.2f}')
     for kind in KINDS:
         j2 = best[('j2', kind)]
         for label in systems:
-            seconds, steps = best[(label, kind)]
-            print(f'{kind} {label}: {seconds:.3f} s, variational steps {steps}, '
-                  f'{1e3 * seconds / steps:.3f} ms/step, ratio to j2 {seconds / j2[0]:.2f}')
+            wall, cpu, steps = best[(label, kind)]
+            print(f'{kind} {label}: wall {wall:.3f} s, CPU {cpu:.3f} s, steps {steps}, '
+                  f'{1e3 * cpu / steps:.3f} ms CPU/step, ratio to j2 wall {wall / j2[0]:.2f}, '
+                  f'CPU {cpu / j2[1]:.2f}')
 
 
 if __name__ == '__main__':

@@ -3,9 +3,10 @@ Geocentric Sun and Moon as heyoka expressions of time, in the frame of the eleme
 
 The dynamics need the positions of the Sun and the Moon as expressions of the flight time, so
 that the costate equations (and the time costate l_t' = -dH/dt) come from symbolic
-differentiation. Every operation of these expressions is repeated in the derivatives in t
-of every right-hand side of the variational equations, so they are kept small
-(docs/method.md, section "Third bodies and the Earth's shadow"):
+differentiation. The extremal carries them and their first derivative in t, its Jacobian
+(`integrators.variational_equations`) their second: every operation is paid three times
+at every Taylor order, so they are kept small (docs/method.md, section "Third bodies and
+the Earth's shadow"):
 
 - the Moon: ELP2000 (Chapront-Touze & Chapront), `heyoka.model.elp2000_cartesian_fk5`, the
   geocentric Moon [km] on the mean equator and equinox of J2000 of the FK5, truncated at

@@ -139,7 +139,7 @@ def _variational(system, arguments, perturbations):
 
 
 def _seed_state(variational, count):
-    """Initial state of a new variational integrator (its users set it): 1, then zeros."""
+    """Return the initial state of a new variational integrator (users set it): 1, zeros."""
     size = count if isinstance(variational, hy.var_ode_sys) else len(variational)
     return [1.0] + [0.0] * (size - 1)
 
