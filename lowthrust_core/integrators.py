@@ -10,7 +10,8 @@ recompile, and without perturbations the Keplerian equations are compiled unchan
 
 A force that depends on time (`forces`, `time_dependent`) makes the time t [TU] and its
 costate l_t states of the extremal: every Hamiltonian gains l_t dt/dK, t' = dH/dl_t = dt/dK
-and l_t' = -dH/dt by symbolic differentiation (docs/method.md#time-as-a-state); a list of
+and l_t' = -dH/dt by symbolic differentiation (docs/method.md#time-as-a-state), and its
+variational equations come from its explicit Jacobian (`variational_equations`); a list of
 time-independent forces compiles exactly the systems it compiled before (`clocked`).
 
 Every compiled system comes with its `Layout`: the names of its state components, of its
@@ -309,8 +310,8 @@ def power_limited_variational(tolerance, perturbations=(), timed=False):
                         COSTATES + ((TIME_COSTATE,) if timed or clock is not None else ()))
         integrator = compile_cache.taylor_adaptive(
             variational, _seed_state(variational, len(states)), tol=tolerance,
-            compact_mode=True,
-            pars=[1.0] * len(parameters), **_edge_option(perturbations, parameters))
+            compact_mode=True, pars=[1.0] * len(parameters),
+            **_edge_option(perturbations, parameters))
         return Compiled(integrator, layout, {})
     return _timed(('power_limited_variational', tolerance, perturbations, timed), build)
 
@@ -575,8 +576,7 @@ def constant_thrust_variational(tolerance, throttle_form, regularised, homotopy=
         variational = _variational(system, arguments, perturbations)
         integrator = compile_cache.taylor_adaptive(
             variational, _seed_state(variational, len(system)), tol=tolerance,
-            compact_mode=True,
-            t_events=_events(regularised, K, perturbations, timed))
+            compact_mode=True, t_events=_events(regularised, K, perturbations, timed))
         rhs = compile_cache.cfunc([r for _, r in system], vars=variables)
         return Compiled(integrator, layout, {'rhs': rhs})
     return _timed(('constant_thrust_variational', tolerance, throttle_form, regularised,
