@@ -72,7 +72,7 @@ SOLVER_DEFAULTS = {
     'time_budget_s': 600.0,
     'smoothing_function': 'atan',
     'smoothing': 1e-5,
-    'final_smoothing': 1e-8,
+    'final_smoothing': 1e-9,
     'eps_s': 1e-10,
     'homotopy': 'hamiltonian',
     'eclipse_smoothing': 0.62,

@@ -13,7 +13,7 @@ import math
 import pathlib
 
 import lowthrust_core as lc
-from lowthrust_core import integrators, problems, spec as spec_module
+from lowthrust_core import certificate, integrators, problems, spec as spec_module
 import numpy as np
 from numpy.testing import assert_allclose
 import pytest
@@ -163,9 +163,27 @@ def test_case_c_converges_bang_bang(seed_solution):
 @pytest.mark.slow
 def test_case_c_certificate_flies_the_bang_bang_control_to_geo(seed_solution):
     cert = seed_solution.certificate
-    assert cert['max_element_error'] <= 1e-5
+    assert cert['max_element_error'] <= certificate.PASS_TOLERANCE
     final_mass = seed_solution.profile(5.0).mass_kg[-1]
     assert abs(cert['final_mass_kg'] - final_mass) <= 0.01
+
+
+@pytest.mark.slow
+def test_120_thrust_arcs_certify_at_the_default_final_smoothing():
+    """
+    Case A's data over 80 revolutions, fuel-optimal: its on/off control flown passes.
+
+    The longest of the paper's fuel-optimal cases in `make test` (120 thrust arcs): at
+    solver.final_smoothing 1e-8 it missed the target by 2.1e-6 (docs/validation.md, "The
+    certificate at the default final smoothing").
+    """
+    solution = lc.solve(lc.load(ROOT / 'config/transfers/seed_mintime_80rev.yaml',
+                                ['problem=fuel_optimal']))
+    assert solution.converged, solution.message
+    summary = solution.summary()
+    assert summary['thrust_arc_count'] > 100
+    assert summary['certificate_passes'], summary['certificate']
+    assert abs(summary['certificate']['final_mass_kg'] - summary['final_mass_kg']) <= 1e-3
 
 
 @pytest.mark.slow

@@ -289,7 +289,7 @@ def test_fuel_optimal_at_a_fixed_time_takes_its_revolutions_from_the_power_limit
     # Independent fixed-range solves at that time: either side and the guess are lighter.
     for revolutions in (summary['revolutions'] - 0.02, summary['revolutions'] + 0.02, 20.0):
         assert mass_at_fixed_time_and_range(overrides, revolutions) < best
-    assert summary['certificate']['max_element_error'] <= 1e-5
+    assert summary['certificate_passes'], summary['certificate']
 
 
 def test_revolutions_are_optional_only_with_both_ends_free():
