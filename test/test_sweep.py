@@ -164,8 +164,8 @@ def test_constant_thrust_members_record_their_certificates(tmp_path):
     assert result.rows[1]['warm_started']
     for row in result.rows:
         assert row['certified'] and row['thrust_arcs'] > 1
-        assert row['certificate_element_error'] <= 1e-5
-        assert abs(row['certificate_longitude_error_rad']) <= 1e-4
+        assert row['certificate_element_error'] <= certificate.PASS_TOLERANCE
+        assert abs(row['certificate_longitude_error_rad']) <= 1e-6
 
 
 def test_invalid_member_is_recorded_and_the_chain_goes_on(base, tmp_path):
@@ -269,7 +269,7 @@ def test_certify_final_skips_the_certificates_of_the_others(tmp_path):
     assert result.converged, [row['message'] for row in result.failed]
     assert [row['certified'] for row in result.rows] == [False, True]
     assert result.rows[0]['certificate_element_error'] is None
-    assert result.rows[1]['certificate_element_error'] <= 1e-5
+    assert result.rows[1]['certificate_element_error'] <= certificate.PASS_TOLERANCE
 
 
 def test_time_of_flight_sweep_peaks_at_the_free_time_optimum(tmp_path):
