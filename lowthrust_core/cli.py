@@ -165,7 +165,8 @@ def outcome_rows(summary, spec=None):
 
     The guess of a free range (from `spec`), the thrust arcs (constant thrust), the
     certificate with its verdict and the revolution search's outcome
-    (`summary['revolution_search']`).
+    (`summary['revolution_search']`, labelled with the problem it searched when that is a
+    step of the solve, such as the fastest transfer of a solve stopped after its search).
     """
     rows = []
     if spec is not None and spec.angular_range == 'free':
@@ -178,7 +179,9 @@ def outcome_rows(summary, spec=None):
         rows.append(('certificate', certificate_text(summary)))
     search = summary.get('revolution_search')
     if isinstance(search, dict):
-        rows.append(('revolution search', search_text(search)))
+        searched = search.get('problem', summary.get('problem'))
+        rows.append(('revolution search' if searched == summary.get('problem')
+                     else f'revolution search ({searched})', search_text(search)))
     return rows
 
 

@@ -706,7 +706,7 @@ class ConstantThrust(contract.Problem):
         try:
             end = problem.terminal_state(z)
         except integrators.IntegrationError as error:
-            result = end_conditions.start_failed(run, z, error)
+            result = end_conditions.start_failed(run, z, error, 'smooth_switches')
             return self._finish(run, result, problem, warm[:len(COSTATES)], 'warm_start')
         own_time = float(end.final[end.layout.states.index('t')])
         conditions.time_of_flight = own_time
@@ -720,7 +720,7 @@ class ConstantThrust(contract.Problem):
             try:
                 system = problem.system(z)
             except integrators.IntegrationError as error:
-                result = end_conditions.start_failed(run, z, error)
+                result = end_conditions.start_failed(run, z, error, 'smooth_switches')
             else:
                 result = run.continue_stage('smooth_switches', problem, system, z,
                                             run.stage_end_tolerance(), set_up=1)
@@ -769,7 +769,7 @@ class ConstantThrust(contract.Problem):
             try:
                 system = problem.system(result.z)
             except integrators.IntegrationError as error:  # stopped, or no propagation
-                result = end_conditions.start_failed(run, result.z, error)
+                result = end_conditions.start_failed(run, result.z, error, 'sharpen_switches')
                 break
             result = run.continue_stage('sharpen_switches', problem, system, result.z,
                                         run.stage_end_tolerance(), set_up=1)
@@ -785,7 +785,7 @@ class ConstantThrust(contract.Problem):
                                                   fine.system(result.z, final=True),
                                                   result.z, None)
             except integrators.IntegrationError as error:
-                polished = end_conditions.start_failed(run, result.z, error)
+                polished = end_conditions.start_failed(run, result.z, error, 'polish')
             result, problem, label = polished, fine, 'polish'
         if result.converged and problem.conditions.free_range:
             result = end_conditions.check_range_minimum(run, problem.conditions, result)
@@ -819,7 +819,7 @@ class ConstantThrust(contract.Problem):
         try:
             system = problem.system(z0)
         except integrators.IntegrationError as error:
-            result = end_conditions.start_failed(run, z0, error)
+            result = end_conditions.start_failed(run, z0, error, end_conditions.STAGE)
         else:
             result = run.continue_stage(end_conditions.STAGE, problem, system, z0,
                                         run.stage_end_tolerance(), set_up=1)

@@ -309,7 +309,7 @@ def free_end_stage(run, factory, start):
         try:
             system = problem.system(z0)
         except integrators.IntegrationError as error:
-            return start_failed(run, z0, error), problem, start
+            return start_failed(run, z0, error, STAGE), problem, start
         result = run.continue_stage(STAGE, problem, system, z0, run.stage_end_tolerance())
     for smoothing in smoothings[1:]:
         if not result.converged:
@@ -318,7 +318,8 @@ def free_end_stage(run, factory, start):
         try:
             system = problem.system(result.z)
         except integrators.IntegrationError as error:
-            return start_failed(run, result.z, error), problem, conditions.split(result.z)[0]
+            return (start_failed(run, result.z, error, 'sharpen_eclipses'), problem,
+                    conditions.split(result.z)[0])
         result = run.continue_stage('sharpen_eclipses', problem, system, result.z,
                                     run.stage_end_tolerance())
     if result.converged and run.polish:
@@ -330,9 +331,15 @@ def free_end_stage(run, factory, start):
     return result, problem, conditions.split(result.z)[0]
 
 
-def start_failed(run, z0, error):
-    """Return the result of a stage whose first propagation failed (or was interrupted)."""
+def start_failed(run, z0, error, label):
+    """
+    Return the result of a stage whose first propagation failed (or was interrupted).
+
+    :param label: the stage (a stop there is reported as before its first step,
+        `solver.Run.stopped_in`).
+    """
     status = run.interrupt.reason or 'start_failed'
+    run.stopped_in(label, status)
     return continuation.ContinuationResult.failed(z0, status,
                                                   f'{status} before the first step ({error})')
 

@@ -23,7 +23,7 @@ import dataclasses
 
 import numpy as np
 
-from . import continuation, end_conditions, integrators
+from . import end_conditions, integrators
 
 STAGE = 'flight_time'
 """Label of the continuation in the flight time among the solve's stages."""
@@ -160,9 +160,7 @@ def follow(run, problem, z_start, t_a, t_b):
     try:
         system = TimeAndRange(problem, z_start, t_a, t_b, run.progress_detail, days)
     except integrators.IntegrationError as error:
-        status = run.interrupt.reason or 'start_failed'
-        return continuation.ContinuationResult.failed(
-            z_start, status, f'{status} before the first step ({error})')
+        return end_conditions.start_failed(run, z_start, error, STAGE)
     step = min(1.0, FIRST_STEP_DAYS / max(abs(t_b - t_a) * days, 1e-12))
     result = run.continue_stage(STAGE, problem, system, system.start,
                                 run.stage_end_tolerance(), set_up=1,
@@ -191,9 +189,7 @@ def follow_from(run, problem, start):
         try:
             end = problem.terminal_state(start)
         except integrators.IntegrationError as error:
-            status = run.interrupt.reason or 'start_failed'
-            return continuation.ContinuationResult.failed(
-                start, status, f'{status} before the first step ({error})')
+            return end_conditions.start_failed(run, start, error, STAGE)
         t_a = float(end.final[end.layout.states.index('t')])
         return follow(run, problem, start, t_a, target)
     trajectory = start.trajectory

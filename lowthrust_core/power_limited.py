@@ -431,7 +431,8 @@ class PowerLimited(contract.Problem):
         try:
             system = problem.homotopy(z0)
         except integrators.IntegrationError as error:
-            return end_conditions.start_failed(run, z0, error), problem.full_costates(z0)
+            return (end_conditions.start_failed(run, z0, error, 'power_limited'),
+                    problem.full_costates(z0))
         result = run.continue_stage('power_limited', problem, system, z0,
                                     run.stage_end_tolerance())
         if result.converged and run.polish and final:

@@ -44,7 +44,6 @@ in Fig. 1.
 
 import dataclasses
 import math
-import time
 
 import numpy as np
 
@@ -296,10 +295,13 @@ class _Search:
         if 'l_m' in self.conditions.unknowns:
             self.cost_name, self.cost_scale = 'final_mass_kg', -units.mass_kg
             self.slope_scale = 1.0
+            self.problem_name = run.spec.problem
         else:
             self.cost_name, self.cost_scale = 'energy_cost_m2_s3', units.energy_cost_m2_s3
             self.slope_scale = costate_scale(run.spec)
-        """c'(K_f) = -slope_scale H~ (module docstring)."""
+            self.problem_name = PowerLimited.name
+        """c'(K_f) = -slope_scale H~ (module docstring); problem_name: the problem searched
+        (a step of a solve of another problem: the power-limited guide, the fastest transfer)."""
         self.skipped = 0
         """Troughs bracketed but not located: they cannot be the lowest (`can_be_lowest`)."""
 
@@ -369,6 +371,7 @@ class _Search:
             reason = self.run.interrupt.reason
             if reason is None:
                 return None
+            self.run.stopped_in(STAGE, reason)
             raise _Stop(continuation.ContinuationResult.failed(
                 z, reason, f'{reason} in the search over revolutions ({error})')) from None
         k_final = self.conditions.split(z)[1]
@@ -380,12 +383,9 @@ class _Search:
             self.best = point
         self.walk_steps += 1
         self.detail(k_final, point)
-        if self.run.progress is not None:
-            stats = self.run.stats
-            self.run.progress(1.0, abs(point.h), self.walk_steps, STAGE,
-                              stats['propagations'] + stats['residual_propagations'],
-                              dict(self.run.progress_detail,
-                                   elapsed_s=time.perf_counter() - self.run.started))
+        stats = self.run.stats
+        self.run.report(STAGE, 1.0, abs(point.h), self.walk_steps,
+                        stats['propagations'] + stats['residual_propagations'])
         return point
 
     def free_longitude(self, z0):
@@ -396,7 +396,7 @@ class _Search:
             walk = RangeWalk(self.problem, z0, z0[self.conditions.unknowns.index(
                 end_conditions.K_FINAL)], homotopy=True)
         except integrators.IntegrationError as error:
-            raise _Stop(end_conditions.start_failed(self.run, z0, error)) from None
+            raise _Stop(end_conditions.start_failed(self.run, z0, error, STAGE)) from None
         result = self.stage(walk, walk.start, whole=False)
         origin = (self.known(self.point(result.z, walk.end_state(result.z),
                                         jacobian=result.jacobian, k_rate=walk.k_rate))
@@ -673,6 +673,7 @@ class _Search:
                               result.max_residual, rejected_steps=self.rejected,
                               residual_propagations=self.residual_propagations)
         self.run.stats[STAGE] = {
+            'problem': self.problem_name,
             'walked_revolutions': [self.revolutions(k) for k in self.walked],
             'minima': sorted(
                 ({'revolutions': self.revolutions(t.k_final),
@@ -714,7 +715,12 @@ def search(run, problem, z0):
         walker.locate_troughs()
         result = walker.lowest_trough()
         if result is None:
-            result = walker.stage(problem.system(centre.z), centre.z)
+            try:
+                system = problem.system(centre.z)
+            except integrators.IntegrationError as error:  # stopped, or no propagation
+                result = end_conditions.start_failed(run, centre.z, error, STAGE)
+            else:
+                result = walker.stage(system, centre.z)
     except _Stop as stop:
         result = stop.result
     walker.record(result)

@@ -157,11 +157,7 @@ class Run:
         done = (self.stats['propagations'] + self.stats['residual_propagations'] + set_up)
 
         def stage_progress(tau, residual, step):
-            self.reached.update(stage=label, step=int(step), tau=float(tau))
-            if self.progress is not None:
-                detail = dict(self.progress_detail,
-                              elapsed_s=time.perf_counter() - self.started)
-                self.progress(tau, residual, step, label, done + counted.count, detail)
+            self.report(label, tau, residual, step, done + counted.count)
         result = continuation.continue_to_one(counted, z0, settings, stage_progress,
                                               self.cancel, start)
         reason = self.interrupt.reason
@@ -175,13 +171,29 @@ class Run:
         self.stats['propagations'] += result.evaluations + set_up
         self.stats['residual_propagations'] += result.residual_evaluations
         self.stats['integrator_steps_last'] = int(problem.last_steps)
-        if result.status in STOPS:
-            self.stop.setdefault('stage', label)
+        self.stopped_in(label, result.status)
         if record:
             self.record_stage(label, result.status, result.tau, result.steps,
                               result.evaluations + set_up, result.max_residual,
                               result.rejected_steps, result.residual_evaluations)
         return result
+
+    def stopped_in(self, label, status):
+        """Note the stage that was running when the solve was stopped from outside (`STOPS`)."""
+        if status in STOPS:
+            self.stop.setdefault('stage', label)
+
+    def report(self, label, tau, residual, step, propagations):
+        """
+        Make one progress call: where the solve is (`reached`), then the hook, with the detail.
+
+        Every progress call of a solve goes through here, so that a stopped solve reports
+        the stage, step and tau of its last progress line (`stopped_message`).
+        """
+        self.reached.update(stage=label, step=int(step), tau=float(tau))
+        if self.progress is not None:
+            detail = dict(self.progress_detail, elapsed_s=time.perf_counter() - self.started)
+            self.progress(tau, residual, step, label, propagations, detail)
 
     def record_stage(self, label, status, tau, steps, propagations, max_residual,
                      rejected_steps=0, residual_propagations=0):

@@ -1,14 +1,21 @@
 """
-Failure reports of a fixed-time, free-range fuel-optimal solve stopped in each of its stages.
+Failure reports of fixed-time, free-range fuel-optimal solves stopped in each of their stages.
 
-One solve records its progress lines (stage, step, tau, and the elapsed time net of the
-compilations it waited for). Then, for each stage, one solve is cancelled after the progress
-call in the middle of that stage (the path of a solve does not depend on the clock, so it
-stops after that very line) and one is given the time budget at which the recorded solve was
-there (the machine's load moves where it stops). Each stop must report the stage and tau of
-its own last progress line, no quantity of another problem (the requested flight time marked
-fixed; null for what was not reached), and the directory it is saved in must resume:
-`solve --warm-start DIR` converges to the transfer of the uninterrupted solve.
+Three requests, one for each way such a solve goes (`constant_thrust.ConstantThrust.solve`):
+the final longitude fixed (the power-limited stage, the blend, the end conditions, the
+sharpening), and, the longitude free too, the two routes of `_free_end`: the power-limited
+range as guide (its rms acceleration at most GUIDE_RATIO T/m0) and the path from the fastest
+transfer (above it: the minimum-time transfer, then the continuation in the flight time).
+The route a request takes is asserted from its stages.
+
+One solve of each records its progress lines (stage, step, tau, and the elapsed time net of
+the compilations it waited for). Then, for each stage, one solve is cancelled after the
+progress call in the middle of that stage (the path of a solve does not depend on the clock,
+so it stops after that very line) and one is given the time budget at which the recorded
+solve was there (the machine's load moves where it stops). Each stop must report the stage
+and tau of its own last progress line, no quantity of another problem (the requested flight
+time marked fixed; null for what was not reached), and the directory it is saved in must
+resume: `solve --warm-start DIR` converges to the transfer of the uninterrupted solve.
 """
 
 from dataclasses import dataclass
@@ -17,7 +24,7 @@ import json
 import pathlib
 
 import lowthrust_core as lc
-from lowthrust_core import cli, integrators, storage
+from lowthrust_core import cli, constant_thrust, integrators, storage
 from lowthrust_core import spec as spec_module
 import numpy as np
 import pytest
@@ -28,10 +35,48 @@ DAYS = 6.5
 OVERRIDES = ['spacecraft.thrust_n=4.0', 'revolutions=5', 'angular_range=free',
              f'time_of_flight_days={DAYS!r}']
 """Case C at 4 N over about 5 revolutions, the range free, the flight time fixed a little
-above that of the 5-revolution transfer (6.37 days): a solve of about 30 s."""
+above that of the 5-revolution transfer (6.37 days): a solve of about 12 s."""
 NOT_REACHED = ('final_mass_kg', 'propellant_kg', 'energy_cost_m2_s3', 'max_acceleration_m_s2',
                'final_true_longitude_deg', 'revolutions')
-"""Summary quantities a stopped solve of this request has not reached (its range is free)."""
+"""Summary quantities a stopped solve of these requests has not reached (the range is free)."""
+
+
+@dataclass(frozen=True)
+class Request:
+    """A fixed-time, free-range request of case C and the stages its solve goes through."""
+
+    overrides: tuple
+    days: float
+    stages: tuple
+    """The stages of its progress lines, one per run of lines (the route taken)."""
+    searches: tuple = ()
+    """The problem of each of its searches over revolutions, in order."""
+
+    def args(self):
+        """Return the overrides with the flight time (`lc.load`, `solve --set`)."""
+        return list(self.overrides) + [f'time_of_flight_days={self.days!r}']
+
+
+FREE_END = ('spacecraft.thrust_n=10.0', 'revolutions=2', 'angular_range=free',
+            'final_longitude=free')
+"""Case C at 10 N, the range and the final longitude free: the fastest transfer takes 2.29 days
+over 1.77 revolutions."""
+REQUESTS = {
+    'fixed_longitude': Request(tuple(OVERRIDES[:-1]), DAYS, (
+        'power_limited', 'power_limited_to_fuel_optimal', 'end_conditions',
+        'sharpen_switches')),
+    'guide': Request(FREE_END, 3.2, (
+        'power_limited', 'revolution_search', 'power_limited', 'power_limited_to_fuel_optimal',
+        'end_conditions', 'sharpen_switches'), ('power_limited',)),
+    'path': Request(FREE_END, 2.6, (
+        'power_limited', 'revolution_search', 'power_limited', 'power_limited_to_min_time',
+        'revolution_search', 'flight_time', 'revolution_search', 'sharpen_switches'),
+        ('power_limited', 'min_time', 'fuel_optimal')),
+}
+"""At 3.2 days the power-limited optimum's rms acceleration is 0.73 T/m0 (a solve of about 8 s,
+guided: the power-limited search, the blend from its range, the end conditions); at 2.6 days
+0.91 T/m0, above GUIDE_RATIO (about 35 s: the power-limited search, the minimum-time transfer
+and its search, the flight time from 2.29 days, the search at 2.6 days)."""
 
 
 @dataclass(frozen=True)
@@ -60,6 +105,16 @@ class Recorder:
         return self.cancel_after is not None and len(self.lines) >= self.cancel_after
 
 
+def runs_of(lines):
+    """Return [(stage, [indices of its lines])], one per run of a stage's lines."""
+    runs = []
+    for index, line in enumerate(lines):
+        if not runs or runs[-1][0] != line.stage:
+            runs.append((line.stage, []))
+        runs[-1][1].append(index)
+    return runs
+
+
 def stage_middles(lines):
     """
     Return [(stage, index of the line in its middle)], one per run of a stage's lines.
@@ -67,28 +122,39 @@ def stage_middles(lines):
     Then the last line of the first run: a cancel there stops the next stage before its first
     step (its start, the end of the first stage, is the point reached).
     """
-    runs = []
-    for index, line in enumerate(lines):
-        if not runs or runs[-1][0] != line.stage:
-            runs.append((line.stage, []))
-        runs[-1][1].append(index)
+    runs = runs_of(lines)
     return ([(stage, indices[(len(indices) - 1) // 2]) for stage, indices in runs]
             + [(runs[0][0], runs[0][1][-1])])
 
 
-@pytest.fixture(scope='module')
-def reference():
-    """Solve uninterrupted: its summary, its progress lines, the middle of each stage."""
+@pytest.fixture(scope='module', params=sorted(REQUESTS))
+def reference(request):
+    """Solve a request uninterrupted: the request, its summary, progress lines, middles."""
+    name = request.param
+    case = REQUESTS[name]
     recorder = Recorder()
-    solution = lc.solve(lc.load(CASE, OVERRIDES), progress=recorder)
+    solution = lc.solve(lc.load(CASE, case.args()), progress=recorder)
     assert solution.converged, solution.message
-    middles = stage_middles(recorder.lines)
-    assert len(middles) >= 4, middles  # power-limited, blend, ...: more than one stage
-    return solution.summary(), recorder.lines, middles
+    assert tuple(stage for stage, _ in runs_of(recorder.lines)) == case.stages, name
+    ratio = solution.stats.get('guide_ratio')
+    if name != 'fixed_longitude':  # the route follows from the guide's rms acceleration
+        assert (ratio <= constant_thrust.GUIDE_RATIO) == (name == 'guide'), ratio
+    summary = solution.summary()
+    assert solution.certificate['max_element_error'] <= 1e-6
+    if name == 'path':  # coast arcs opened on the way from the fastest transfer
+        assert summary['final_mass_kg'] > summary['minimum_time']['final_mass_kg'] + 1.0
+        assert summary['thrust_arc_count'] >= 2
+    return case, summary, recorder.lines, stage_middles(recorder.lines)
 
 
-def check_report(solution, lines, status):
-    """Check the report of a stopped solve: its last progress line, the request's quantities."""
+def check_report(solution, lines, status, case):
+    """
+    Check the report of a stopped solve: its last progress line, the request's quantities.
+
+    The search over revolutions it reports (the last one that ran) is labelled in the table
+    with its problem when that is not the one requested (a guide, the fastest transfer).
+    """
+    days = case.days
     assert not solution.converged
     assert solution.status == status, solution.message
     last = lines[-1]
@@ -97,18 +163,31 @@ def check_report(solution, lines, status):
     assert summary['tau'] == last.tau
     assert solution.message.startswith(f'{last.stage} stage of fuel_optimal: ')
     assert f'at tau = {last.tau:.6g} (step {last.step})' in solution.message
-    assert summary['time_of_flight_days'] == DAYS and summary['time_of_flight_fixed'] is True
+    assert summary['time_of_flight_days'] == days and summary['time_of_flight_fixed'] is True
     for key in NOT_REACHED:
         assert summary[key] is None, key
     assert 'thrust_arcs' not in summary and 'certificate' not in summary
+    rows = {line.split('  ')[0]: line
+            for line in cli.format_summary(storage.json_ready(summary)).splitlines()}
+    assert rows['time of flight [days]'].endswith(f'  {days:.6f} (fixed)')
+    assert rows['final mass [kg]'].endswith('  n/a') and rows['propellant [kg]'].endswith('  n/a')
+    searches = sum(stage == 'revolution_search' for stage, _ in runs_of(lines))
+    search = summary.get('revolution_search')
+    if search is not None:  # a search stopped before its first line is the next one's
+        assert search['problem'] == case.searches[max(searches - 1, 0)], search
+        label = 'revolution search' + ('' if search['problem'] == 'fuel_optimal'
+                                       else f' ({search["problem"]})')
+        assert label in rows, rows
+    else:
+        assert searches == 0
     return summary
 
 
-def resume(directory):
+def resume(case, directory):
     """`solve --warm-start directory` of the same request: (exit status, JSON summary)."""
     stdout, stderr = io.StringIO(), io.StringIO()
     args = ['solve', CASE, '--json', '--warm-start', str(directory)]
-    for override in OVERRIDES:
+    for override in case.args():
         args += ['--set', override]
     status = cli.main(args, stdout=stdout, stderr=stderr)
     return status, json.loads(stdout.getvalue())
@@ -116,15 +195,24 @@ def resume(directory):
 
 @pytest.mark.slow
 def test_a_cancel_in_the_middle_of_each_stage_reports_it_and_resumes(reference, tmp_path):
-    expected, lines, middles = reference
+    """
+    Cancelled after the middle line of each stage; the saved directory resumes to the answer.
+
+    Stops whose directories give the same warm start resume by the same solve (its path does
+    not depend on the clock), so it runs once; a warm start of none (a free range and
+    longitude stopped before the first constant-thrust point: `storage.SavedSolution.warm_start`)
+    starts over, the uninterrupted solve, which the reference is.
+    """
+    case, expected, lines, middles = reference
+    spec = lc.load(CASE, case.args())
+    resumed = {None: (cli.EXIT_CONVERGED, expected)}
     for stage, index in middles:
         recorder = Recorder(cancel_after=index + 1)
-        spec = lc.load(CASE, OVERRIDES)
         solution = lc.solve(spec, progress=recorder, cancel=recorder.cancel)
         # Deterministic: the stopped solve walked the recorded path up to the cancel.
         assert [(line.stage, line.step, line.tau) for line in recorder.lines] == [
             (line.stage, line.step, line.tau) for line in lines[:index + 1]], stage
-        summary = check_report(solution, recorder.lines, 'cancelled')
+        summary = check_report(solution, recorder.lines, 'cancelled', case)
         if index + 1 < len(lines) and lines[index + 1].stage != stage:  # a stage's last line
             assert solution.message.endswith(
                 f', before the first step of the {lines[index + 1].stage} stage')
@@ -134,9 +222,13 @@ def test_a_cancel_in_the_middle_of_each_stage_reports_it_and_resumes(reference, 
         assert np.any(np.abs(restart['costates']) > 1e-3), stage  # a point, not zeros
         assert json.loads((directory / storage.SUMMARY_FILE).read_text()) == \
             storage.json_ready(summary)
-        status, again = resume(directory)
+        warm = storage.load(directory).warm_start(spec)
+        key = None if warm is None else tuple(float(value) for value in warm)
+        if key not in resumed:
+            resumed[key] = resume(case, directory)
+        status, again = resumed[key]
         assert status == cli.EXIT_CONVERGED, (stage, again['message'])
-        assert again['time_of_flight_days'] == pytest.approx(DAYS, rel=1e-10)
+        assert again['time_of_flight_days'] == pytest.approx(case.days, rel=1e-10)
         assert again['final_mass_kg'] == pytest.approx(expected['final_mass_kg'], abs=1e-4), \
             stage
         assert again['revolutions'] == pytest.approx(expected['revolutions'], abs=1e-6), stage
@@ -144,14 +236,14 @@ def test_a_cancel_in_the_middle_of_each_stage_reports_it_and_resumes(reference, 
 
 @pytest.mark.slow
 def test_a_time_budget_ending_in_each_stage_reports_where_it_stopped(reference):
-    _, lines, middles = reference
+    case, _, lines, middles = reference
     lowest = spec_module.SOLVER_LIMITS['time_budget_s'][0]
     stopped = 0
     for stage, index in middles[:-1]:
         budget = max(lines[index].elapsed_s, lowest)  # when the recorded solve made that step
         while True:  # a machine less loaded than at the recording may finish in time
             recorder = Recorder()
-            spec = lc.load(CASE, OVERRIDES + [f'solver.time_budget_s={budget!r}'])
+            spec = lc.load(CASE, case.args() + [f'solver.time_budget_s={budget!r}'])
             solution = lc.solve(spec, progress=recorder)
             if solution.converged and budget == lowest:
                 break  # the whole solve fits in the lowest budget: nothing to stop
@@ -165,7 +257,7 @@ def test_a_time_budget_ending_in_each_stage_reports_where_it_stopped(reference):
             assert solution.status == 'time_budget'
             assert 'before the first step' in solution.message
             continue
-        check_report(solution, recorder.lines, 'time_budget')
+        check_report(solution, recorder.lines, 'time_budget', case)
         assert 'solver.time_budget_s' in solution.message
         assert solution.stats['wall_time_s'] < budget + 5.0
     assert stopped, 'no stage was stopped by a time budget'
