@@ -175,15 +175,21 @@ class SavedSolution:
         constant-thrust stages start from) gives its six power-limited costates, from which
         the power-limited stage restarts and the constant-thrust stages follow; None (a
         start from zero costates) when `spec` frees both the range and the final longitude,
-        whose path starts from zero costates only (`solver.solve`).
+        whose path starts from zero costates only (`solver.solve`). None too when such a
+        spec fixes the flight time and the failed solve stopped at a point without a time
+        costate: a step of its path (the blend over the power-limited guide's range, the
+        fastest transfer), not a point of its end conditions, which a warm start with nine
+        values is taken for.
         """
         restart = self.restart.get('restart_costates')
         count = len(dynamics.COSTATE_NAMES)
-        if spec.problem != 'power_limited' and (len(self.costates) == count
-                                                or self.costates[count] == 0.0):
-            if spec.angular_range == 'free' == spec.final_longitude:
+        free_end = spec.angular_range == 'free' == spec.final_longitude
+        if spec.problem != 'power_limited':
+            if len(self.costates) == count or self.costates[count] == 0.0:
+                return None if free_end else self.costates[:count]
+            if (free_end and spec.time_of_flight_days is not None and not self.converged
+                    and self.restart.get('time_costate', 0.0) is None):
                 return None
-            return self.costates[:count]
         if restart is None or _end_unknowns(spec) != _end_unknowns(self.spec):
             return self.costates
         return np.array(restart, dtype=float)

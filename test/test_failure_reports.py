@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import io
 import json
 import pathlib
+import re
 
 import lowthrust_core as lc
 from lowthrust_core import cli, constant_thrust, integrators, storage
@@ -87,6 +88,8 @@ class Line:
     step: int
     tau: float
     elapsed_s: float
+    days: float = None
+    """The flight time reached in a continuation of the flight time (progress detail)."""
 
 
 class Recorder:
@@ -99,7 +102,8 @@ class Recorder:
 
     def __call__(self, tau, residual, step, stage, propagations, detail):
         compiling = sum(integrators.COMPILE_SECONDS.values()) - self.compiled
-        self.lines.append(Line(stage, int(step), float(tau), detail['elapsed_s'] - compiling))
+        self.lines.append(Line(stage, int(step), float(tau), detail['elapsed_s'] - compiling,
+                               detail.get('time_of_flight_days')))
 
     def cancel(self):
         return self.cancel_after is not None and len(self.lines) >= self.cancel_after
@@ -164,6 +168,8 @@ def check_report(solution, lines, status, case):
     assert solution.message.startswith(f'{last.stage} stage of fuel_optimal: ')
     assert f'at tau = {last.tau:.6g} (step {last.step})' in solution.message
     assert summary['time_of_flight_days'] == days and summary['time_of_flight_fixed'] is True
+    if last.stage == 'flight_time':  # on the way from the fastest transfer's time
+        assert last.days < days
     for key in NOT_REACHED:
         assert summary[key] is None, key
     assert 'thrust_arcs' not in summary and 'certificate' not in summary
@@ -286,3 +292,29 @@ def test_an_infeasible_request_names_its_own_limits(overrides, limits):
             for line in cli.format_summary(storage.json_ready(summary)).splitlines()}
     assert rows['time of flight [days]'].endswith(f'  {DAYS:.6f} (fixed)')
     assert rows['final mass [kg]'].endswith('  n/a') and rows['propellant [kg]'].endswith('  n/a')
+
+
+@pytest.mark.slow
+def test_a_request_below_the_fastest_transfer_is_refused_with_its_time():
+    """
+    Below the minimum time: infeasible, with the fastest transfer's time and the remedy.
+
+    The path's request at 2 days, below the 2.29 days of its fastest transfer: the message
+    gives that time (the stats' `minimum_time`) and names the flight time as the limit; the
+    summary gives the requested time, fixed, and no quantity of the fastest transfer.
+    """
+    days = 2.0
+    solution = lc.solve(lc.load(CASE, list(REQUESTS['path'].overrides)
+                                + [f'time_of_flight_days={days!r}']))
+    assert solution.status == 'infeasible', solution.message
+    match = re.search(r'the fastest transfer takes ([0-9.]+) days', solution.message)
+    assert match, solution.message
+    fastest = solution.stats['minimum_time']
+    assert float(match.group(1)) == pytest.approx(fastest['time_of_flight_days'], abs=0.005)
+    assert fastest['time_of_flight_days'] > days
+    assert f'time_of_flight_days: {days:g} days is infeasible' in solution.message
+    assert 'raise time_of_flight_days' in solution.message
+    summary = solution.summary()
+    assert summary['time_of_flight_days'] == days and summary['time_of_flight_fixed'] is True
+    for key in NOT_REACHED:
+        assert summary[key] is None, key
