@@ -74,10 +74,11 @@ REQUESTS = {
         'revolution_search', 'flight_time', 'revolution_search', 'sharpen_switches'),
         ('power_limited', 'min_time', 'fuel_optimal')),
 }
-"""At 3.2 days the power-limited optimum's rms acceleration is 0.73 T/m0 (a solve of about 8 s,
-guided: the power-limited search, the blend from its range, the end conditions); at 2.6 days
-0.91 T/m0, above GUIDE_RATIO (about 35 s: the power-limited search, the minimum-time transfer
-and its search, the flight time from 2.29 days, the search at 2.6 days)."""
+"""At 3.2 days the power-limited optimum's rms acceleration is 0.73 T/m0 (guided: the
+power-limited search, the blend over its range, the end conditions; a solve of 8 s at a load
+of 3 on 2 cores); at 2.6 days 0.91 T/m0, above GUIDE_RATIO (the path: the power-limited
+search, the minimum-time transfer and its search, the flight time from 2.29 days, the search
+at 2.6 days; 35 s)."""
 
 
 @dataclass(frozen=True)
