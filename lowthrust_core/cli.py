@@ -294,7 +294,7 @@ def run_solve(args, stdout, stderr):
         print(f'error: cannot read {args.file}: {one_line(error.strerror or error)}',
               file=stderr)
         return EXIT_INVALID
-    warm = None
+    warm = resume = None
     if (args.plots or args.epoch is not None) and args.save is None:
         print('error: --plots and --epoch need --save DIR', file=stderr)
         return EXIT_INVALID
@@ -303,7 +303,8 @@ def run_solve(args, stdout, stderr):
         return EXIT_INVALID
     if args.warm_start is not None:
         try:
-            warm = storage.load(args.warm_start).warm_start(spec)
+            saved = storage.load(args.warm_start)
+            warm, resume = saved.warm_start(spec), saved.resume(spec)
         except (OSError, storage.SolutionFileError) as error:
             print(f'error: cannot warm-start from {args.warm_start}: {one_line(error)}',
                   file=stderr)
@@ -313,7 +314,7 @@ def run_solve(args, stdout, stderr):
     try:
         with InterruptFlag() as interrupted:
             solution = solver.solve(spec, progress=progress, cancel=interrupted,
-                                    initial_costates=warm)
+                                    initial_costates=warm, resume=resume)
             summary = storage.json_ready(solution.summary())
     except KeyboardInterrupt:
         print('error: interrupted', file=stderr)

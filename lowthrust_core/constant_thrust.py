@@ -315,6 +315,8 @@ class ConstantThrustTrajectory(contract.Extremal):
             self.spec.solver['integrator_tolerance'], problem.form, problem.regularised,
             problem.homotopy, problem.perturbations, problem.timed)
         self.clocked = problem.clocked
+        if problem.form != 'full':  # eps = eps0 + eps1 tau, at tau = 1
+            self.smoothing = float(problem.pars['eps0'] + problem.pars['eps1'])
         if problem.clocked:
             self.time_costate = problem.initial_time_costate
         else:
@@ -531,12 +533,13 @@ class ConstantThrust(contract.Problem):
         Seven warm costates are corrected by Newton on the final problem; six start the
         power-limited stage; with end conditions past the paper's, the seven followed by
         K_f and l_t (`Solution.restart_costates`) start the end conditions' continuation
-        directly.
+        directly; for a fixed time with the range and longitude free, they continue a
+        stopped solve from its point (`_resume`) or a neighbour's at another time.
         """
         warm = None if warm is None else np.asarray(warm, dtype=float)
         extras = end_conditions.extra_count(self.spec)
         if warm is not None and extras == 2 and len(warm) == 9 and self._timed_free_end():
-            solution = self._from_neighbour(run, warm)
+            solution = self._resume(run, warm)
             if solution.converged or solution.status in ('cancelled', 'time_budget'):
                 return solution
             return self._free_end(run)
@@ -686,6 +689,36 @@ class ConstantThrust(contract.Problem):
         if not (solution.converged or solution.status in ('cancelled', 'time_budget')):
             return None
         return dataclasses.replace(solution, spec=self.spec)
+
+    def _resume(self, run, warm):
+        """
+        Continue a stopped fixed-time solve of a free range and longitude from its point.
+
+        run.resume (`storage.SavedSolution.resume`) says where the point was. Stopped in the
+        path in the flight time or the search after it, the path goes on from the point's
+        own flight time at its smoothing (`_follow`); stopped in the end conditions or the
+        sharpening, the correction that was running is made again at the point's smoothing
+        and the sharpening goes on from there (`_sharpen`). Without it (a neighbour's
+        costates), or stopped elsewhere: `_from_neighbour`.
+        """
+        stage = None if run.resume is None else run.resume['stage']
+        eps = None if run.resume is None else run.resume['smoothing']
+        if stage in ('flight_time', 'revolution_search'):  # flight_time_path.STAGE, the search
+            return self._follow(run, warm, eps)
+        if stage not in (end_conditions.STAGE, 'sharpen_switches'):
+            return self._from_neighbour(run, warm)
+        solver = self.spec.solver
+        problem = self._sharpening_problem(run, eps, solver['eps_s'] / solver['smoothing'] ** 2)
+        z = problem.conditions.join(warm[problem.free], warm[len(COSTATES)],
+                                    warm[len(COSTATES) + 1])
+        try:
+            system = problem.system(z)
+        except integrators.IntegrationError as error:
+            result = end_conditions.start_failed(run, z, error, stage)
+        else:
+            result = run.continue_stage(stage, problem, system, z, run.stage_end_tolerance(),
+                                        set_up=1)
+        return self._sharpen(run, result, problem, eps)
 
     def _from_neighbour(self, run, warm):
         """

@@ -42,10 +42,14 @@ class Extremal(abc.ABC):
     :ivar time_costate: the constant time costate l_t of a fixed-time problem, or l_t(K0) of
         a clocked one, else None.
     :ivar clocked: whether time and its costate are states (a force depends on time).
+    :ivar smoothing: the throttle smoothing eps of a smoothed constant-thrust extremal (the
+        point a stopped solve reached may be at a larger one than solver.final_smoothing),
+        else None.
     """
 
     time_costate = None
     clocked = False
+    smoothing = None
 
     def profile_at(self, k):
         """Sample the extremal at the auxiliary longitudes k [rad] as an SI `profile.Profile`."""

@@ -46,9 +46,12 @@ class Run:
     Solution with `solution`.
     """
 
-    def __init__(self, spec, progress, cancel, certify=True):
+    def __init__(self, spec, progress, cancel, certify=True, resume=None):
         self.spec = spec
         self.certify = certify
+        self.resume = resume
+        """Where the warm start of a stopped solve was (`storage.SavedSolution.resume`):
+        {'stage', 'smoothing'}, or None (a neighbour, or no warm start)."""
         tolerance = spec.solver['integrator_tolerance']
         self.polish = tolerance < CONTINUATION_TOLERANCE
         self.coarse = (spec.with_solver(integrator_tolerance=CONTINUATION_TOLERANCE)
@@ -86,6 +89,7 @@ class Run:
         other.stats, other.stages = self.stats, self.stages
         other.progress_detail = self.progress_detail
         other.reached, other.stop = self.reached, self.stop
+        other.resume = self.resume
         return other
 
     def problem(self, factory, coarse=True):
@@ -217,6 +221,8 @@ class Run:
         self.stats['wall_time_s'] = time.perf_counter() - self.started
         self.stats['stages'] = self.stages
         self.stats['reached'] = dict(self.reached) or None
+        if 'stage' in self.stop:
+            self.stats['stopped_in'] = self.stop['stage']
         return self.stats
 
     def solution(self, converged, status, message, max_residual, tau, costates, trajectory,
@@ -356,7 +362,7 @@ def import_libraries(spec):
         import scipy.optimize  # noqa: F401
 
 
-def solve(spec, progress=None, cancel=None, initial_costates=None, certify=True):
+def solve(spec, progress=None, cancel=None, initial_costates=None, certify=True, resume=None):
     """
     Solve the transfer `spec` with the problem `problems.REGISTRY[spec.problem]`.
 
@@ -376,10 +382,14 @@ def solve(spec, progress=None, cancel=None, initial_costates=None, certify=True)
         problem, and its solution for the others.
     :param certify: fly a converged constant-thrust solution's control again
         (`certificate.certify_solution`, in `Solution.certificate`); False skips it.
+    :param resume: with `initial_costates` the point of a stopped solve of the same spec,
+        where it was (`storage.SavedSolution.resume`: {'stage', 'smoothing'}): a
+        fixed-time solve with the range and longitude free continues from that point
+        (`constant_thrust.ConstantThrust.solve`). None: the costates are a neighbour's.
     :return: A Solution; check `converged`, `status` and `message`.
     """
     import_libraries(spec)
-    run = Run(spec, progress, cancel, certify)
+    run = Run(spec, progress, cancel, certify, resume)
     if initial_costates is None and revolution_search.picks_start(spec):
         run.start_at(revolution_search.start_revolutions(run))
     return problems.get(spec.problem)(run.spec).solve(run, initial_costates)

@@ -194,6 +194,23 @@ class SavedSolution:
             return self.costates
         return np.array(restart, dtype=float)
 
+    def resume(self, spec):
+        """
+        Return where the saved point of a stopped solve of `spec` was, or None.
+
+        {'stage': the stage that was running when it was stopped, 'smoothing': the throttle
+        smoothing eps the point was at} (`solver.solve`'s `resume`), for a solve of the
+        saved problem with the same end unknowns, stopped from outside at a smoothed
+        constant-thrust point; None for a converged solve (a neighbour), another problem,
+        or a directory saved before costates.json recorded them.
+        """
+        stage, smoothing = self.restart.get('stopped_in'), self.restart.get('smoothing')
+        if (self.converged or stage is None or smoothing is None
+                or spec.problem != self.spec.problem
+                or _end_unknowns(spec) != _end_unknowns(self.spec)):
+            return None
+        return {'stage': stage, 'smoothing': float(smoothing)}
+
 
 def _end_unknowns(spec):
     """Unknowns past the costates of a spec: (K_f of a free range, l_t of a fixed time)."""
@@ -281,6 +298,8 @@ def restart_record(solution):
     `restart_costates` follows them with K_f [rad] (a free range) and the time costate (a
     fixed time): `Solution.restart_costates`, for a failed solve those of the last point
     it reached (a constant-thrust solve stopped in its power-limited stages: 6 costates).
+    `smoothing` is the throttle smoothing of that point and `stopped_in` the stage that was
+    running when the solve was stopped: what `SavedSolution.resume` gives a resume.
     """
     units = solution.spec.units
     geometry = solution.trajectory.geometry
@@ -298,6 +317,8 @@ def restart_record(solution):
         'k0_rad': float(geometry.k0), 'kf_rad': float(geometry.kf),
         'time_costate': None if time_costate is None else float(time_costate),
         'restart_costates': [float(c) for c in solution.restart_costates()],
+        'smoothing': solution.trajectory.smoothing,
+        'stopped_in': solution.stats.get('stopped_in'),
         'canonical_units': {'length_m': units.length_m, 'time_s': units.time_s,
                             'mass_kg': units.mass_kg, 'mu_m3_s2': units.mu_m3_s2},
         'solver': dict(solution.spec.solver),
@@ -305,7 +326,8 @@ def restart_record(solution):
                    '(solve --warm-start DIR): 6 costates restart the power-limited '
                    'continuation from them, 7 are corrected by Newton on the final '
                    'constant-thrust problem, 7 followed by K_f and the time costate continue '
-                   'the end conditions from there',
+                   'the end conditions from there (a stopped solve: from the stage stopped_in '
+                   'at the smoothing of the point)',
     }
 
 

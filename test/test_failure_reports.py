@@ -152,6 +152,14 @@ def reference(request):
     return case, summary, recorder.lines, stage_middles(recorder.lines)
 
 
+RESUMED = {'flight_time': ('flight_time',), 'revolution_search': ('flight_time',),
+           'end_conditions': ('end_conditions',), 'sharpen_switches': ('sharpen_switches',)}
+"""Stage stopped in -> the first stage of a resume from that point: the path in the flight
+time goes on from the point's time (also after a stop in the search at its end), the end
+conditions and the sharpening redo the correction that was running
+(`constant_thrust.ConstantThrust._resume`)."""
+
+
 def check_report(solution, lines, status, case):
     """
     Check the report of a stopped solve: its last progress line, the request's quantities.
@@ -208,11 +216,15 @@ def test_a_cancel_in_the_middle_of_each_stage_reports_it_and_resumes(reference, 
     Stops whose directories give the same warm start resume by the same solve (its path does
     not depend on the clock), so it runs once; a warm start of none (a free range and
     longitude stopped before the first constant-thrust point: `storage.SavedSolution.warm_start`)
-    starts over, the uninterrupted solve, which the reference is.
+    starts over, the uninterrupted solve, which the reference is. A stop of a free range and
+    longitude at a smoothed point (costates.json's `stopped_in` and `smoothing`) resumes from
+    there: its first stage is that of the point (RESUMED) and it propagates less than the
+    uninterrupted solve.
     """
     case, expected, lines, middles = reference
     spec = lc.load(CASE, case.args())
     resumed = {None: (cli.EXIT_CONVERGED, expected)}
+    free_end = spec.final_longitude == 'free'
     for stage, index in middles:
         recorder = Recorder(cancel_after=index + 1)
         solution = lc.solve(spec, progress=recorder, cancel=recorder.cancel)
@@ -229,12 +241,20 @@ def test_a_cancel_in_the_middle_of_each_stage_reports_it_and_resumes(reference, 
         assert np.any(np.abs(restart['costates']) > 1e-3), stage  # a point, not zeros
         assert json.loads((directory / storage.SUMMARY_FILE).read_text()) == \
             storage.json_ready(summary)
-        warm = storage.load(directory).warm_start(spec)
-        key = None if warm is None else tuple(float(value) for value in warm)
+        assert restart['stopped_in'] == solution.stats['stopped_in']
+        assert restart['smoothing'] == solution.trajectory.smoothing
+        saved = storage.load(directory)
+        warm, point = saved.warm_start(spec), saved.resume(spec)
+        key = None if warm is None else (tuple(float(value) for value in warm),
+                                         None if point is None else tuple(point.items()))
         if key not in resumed:
             resumed[key] = resume(case, directory)
         status, again = resumed[key]
         assert status == cli.EXIT_CONVERGED, (stage, again['message'])
+        if free_end and warm is not None:  # a point of the constant-thrust path: from there
+            assert point is not None and point['stage'] in RESUMED, (stage, point)
+            assert again['stages'][0]['stage'] in RESUMED[point['stage']], (stage, point)
+            assert again['propagations'] < expected['propagations'], (stage, point)
         assert again['time_of_flight_days'] == pytest.approx(case.days, rel=1e-10)
         assert again['final_mass_kg'] == pytest.approx(expected['final_mass_kg'], abs=1e-4), \
             stage
