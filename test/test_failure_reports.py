@@ -11,11 +11,13 @@ The route a request takes is asserted from its stages.
 One solve of each records its progress lines (stage, step, tau, and the elapsed time net of
 the compilations it waited for). Then, for each stage, one solve is cancelled after the
 progress call in the middle of that stage (the path of a solve does not depend on the clock,
-so it stops after that very line) and one is given the time budget at which the recorded
-solve was there (the machine's load moves where it stops). Each stop must report the stage
-and tau of its own last progress line, no quantity of another problem (the requested flight
-time marked fixed; null for what was not reached), and the directory it is saved in must
-resume: `solve --warm-start DIR` converges to the transfer of the uninterrupted solve.
+so it stops after that very line), and one solve of each request is given the time budget at
+which the recorded solve was in the middle of its middle stage (the machine's load moves
+where it stops). Each stop must report the stage and tau of its own last progress line, no
+quantity of another problem (the requested flight time marked fixed; null for what was not
+reached), and the directory a cancelled solve is saved in must resume: `solve --warm-start
+DIR` converges to the transfer of the uninterrupted solve, from the point it had reached
+when that is a point of the constant-thrust path of a free range and longitude.
 """
 
 from dataclasses import dataclass
@@ -245,6 +247,13 @@ def test_a_cancel_in_the_middle_of_each_stage_reports_it_and_resumes(reference, 
         assert restart['smoothing'] == solution.trajectory.smoothing
         saved = storage.load(directory)
         warm, point = saved.warm_start(spec), saved.resume(spec)
+        if point is not None:  # a directory written before the two fields: a neighbour
+            older = dict(restart)
+            del older['smoothing'], older['stopped_in']
+            (directory / storage.COSTATES_FILE).write_text(json.dumps(older))
+            assert storage.load(directory).resume(spec) is None
+            assert np.array_equal(storage.load(directory).warm_start(spec), warm)
+            (directory / storage.COSTATES_FILE).write_text(json.dumps(restart))
         key = None if warm is None else (tuple(float(value) for value in warm),
                                          None if point is None else tuple(point.items()))
         if key not in resumed:
@@ -262,32 +271,33 @@ def test_a_cancel_in_the_middle_of_each_stage_reports_it_and_resumes(reference, 
 
 
 @pytest.mark.slow
-def test_a_time_budget_ending_in_each_stage_reports_where_it_stopped(reference):
+def test_a_time_budget_ending_in_the_middle_of_the_solve_reports_where_it_stopped(reference):
+    """
+    A time budget ending in the middle stage of the route reports its own last progress line.
+
+    A budget stops the solve through the same interrupt as a cancel (`integrators.Interrupt`),
+    whose report is checked in every stage above; here the budget at which the recorded
+    solve was at the middle line of its middle stage (halved while the solve still finishes
+    in it: the machine's load moves where it stops). It is not resumed (the cancels are).
+    """
     case, _, lines, middles = reference
     lowest = spec_module.SOLVER_LIMITS['time_budget_s'][0]
-    stopped = 0
-    for stage, index in middles[:-1]:
-        budget = max(lines[index].elapsed_s, lowest)  # when the recorded solve made that step
-        while True:  # a machine less loaded than at the recording may finish in time
-            recorder = Recorder()
-            spec = lc.load(CASE, case.args() + [f'solver.time_budget_s={budget!r}'])
-            solution = lc.solve(spec, progress=recorder)
-            if solution.converged and budget == lowest:
-                break  # the whole solve fits in the lowest budget: nothing to stop
-            if not solution.converged:
-                stopped += 1
-                break
-            budget = max(budget * 0.5, lowest)
-        if solution.converged:
-            continue
-        if not recorder.lines:  # stopped before the first step of the solve
-            assert solution.status == 'time_budget'
-            assert 'before the first step' in solution.message
-            continue
+    budget = max(lines[middles[len(middles) // 2][1]].elapsed_s, lowest)
+    while True:  # a machine less loaded than at the recording may finish in time
+        recorder = Recorder()
+        spec = lc.load(CASE, case.args() + [f'solver.time_budget_s={budget!r}'])
+        solution = lc.solve(spec, progress=recorder)
+        if not solution.converged or budget == lowest:
+            break
+        budget = max(budget * 0.5, lowest)
+    assert not solution.converged, 'the whole solve fits in the lowest budget'
+    assert solution.status == 'time_budget', solution.message
+    assert 'solver.time_budget_s' in solution.message
+    assert solution.stats['wall_time_s'] < budget + 5.0
+    if not recorder.lines:  # stopped before the first step of the solve
+        assert 'before the first step' in solution.message
+    else:
         check_report(solution, recorder.lines, 'time_budget', case)
-        assert 'solver.time_budget_s' in solution.message
-        assert solution.stats['wall_time_s'] < budget + 5.0
-    assert stopped, 'no stage was stopped by a time budget'
 
 
 @pytest.mark.parametrize('overrides, limits', [
