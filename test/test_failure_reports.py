@@ -96,11 +96,17 @@ class Line:
 
 
 class Recorder:
-    """Progress hook (six arguments) recording Lines; a cancel hook after `cancel_after`."""
+    """
+    Progress hook (six arguments) recording Lines; a cancel hook.
 
-    def __init__(self, cancel_after=None):
+    The cancel comes after `cancel_after` lines, or after the first line of the stage
+    `cancel_in` (in its middle when it has more lines).
+    """
+
+    def __init__(self, cancel_after=None, cancel_in=None):
         self.lines = []
         self.cancel_after = cancel_after
+        self.cancel_in = cancel_in
         self.compiled = sum(integrators.COMPILE_SECONDS.values())
 
     def __call__(self, tau, residual, step, stage, propagations, detail):
@@ -109,6 +115,8 @@ class Recorder:
                                detail.get('time_of_flight_days')))
 
     def cancel(self):
+        if self.cancel_in is not None:
+            return any(line.stage == self.cancel_in for line in self.lines)
         return self.cancel_after is not None and len(self.lines) >= self.cancel_after
 
 
@@ -162,12 +170,15 @@ conditions and the sharpening redo the correction that was running
 (`constant_thrust.ConstantThrust._resume`)."""
 
 
-def check_report(solution, lines, status, case):
+def check_report(solution, lines, status, case, searches=None):
     """
     Check the report of a stopped solve: its last progress line, the request's quantities.
 
     The search over revolutions it reports (the last one that ran) is labelled in the table
     with its problem when that is not the one requested (a guide, the fastest transfer).
+
+    :param searches: the problem of each search over revolutions of this solve, in order
+        (default: `case.searches`; a resume runs only the last ones).
     """
     days = case.days
     assert not solution.converged
@@ -188,15 +199,16 @@ def check_report(solution, lines, status, case):
             for line in cli.format_summary(storage.json_ready(summary)).splitlines()}
     assert rows['time of flight [days]'].endswith(f'  {days:.6f} (fixed)')
     assert rows['final mass [kg]'].endswith('  n/a') and rows['propellant [kg]'].endswith('  n/a')
-    searches = sum(stage == 'revolution_search' for stage, _ in runs_of(lines))
+    searched = sum(stage == 'revolution_search' for stage, _ in runs_of(lines))
     search = summary.get('revolution_search')
     if search is not None:  # a search stopped before its first line is the next one's
-        assert search['problem'] == case.searches[max(searches - 1, 0)], search
+        assert search['problem'] == (case.searches if searches is None else searches)[
+            max(searched - 1, 0)], search
         label = 'revolution search' + ('' if search['problem'] == 'fuel_optimal'
                                        else f' ({search["problem"]})')
         assert label in rows, rows
     else:
-        assert searches == 0
+        assert searched == 0
     return summary
 
 
@@ -210,43 +222,68 @@ def resume(case, directory):
     return status, json.loads(stdout.getvalue())
 
 
+def save_stop(solution, recorder, case, directory, searches=None):
+    """Check a cancelled solve's report and its saved directory; return the directory."""
+    summary = check_report(solution, recorder.lines, 'cancelled', case, searches)
+    directory = storage.save(solution, directory)
+    restart = json.loads((directory / storage.COSTATES_FILE).read_text())
+    assert restart['restart_costates'] == [float(c) for c in solution.restart_costates()]
+    assert np.any(np.abs(restart['costates']) > 1e-3)  # a point, not zeros
+    assert json.loads((directory / storage.SUMMARY_FILE).read_text()) == \
+        storage.json_ready(summary)
+    assert restart['stopped_in'] == solution.stats['stopped_in']
+    assert restart['smoothing'] == solution.trajectory.smoothing
+    return directory
+
+
+def starts_where_it_was(resumed, point, expected):
+    """Check that a resume from a point of the constant-thrust path did not start over."""
+    assert point is not None and point['stage'] in RESUMED, point
+    assert resumed['stages'][0]['stage'] in RESUMED[point['stage']], (point, resumed['stages'])
+    assert resumed['propagations'] < expected['propagations'], point
+
+
 @pytest.mark.slow
 def test_a_cancel_in_the_middle_of_each_stage_reports_it_and_resumes(reference, tmp_path):
     """
-    Cancelled after the middle line of each stage; the saved directory resumes to the answer.
+    Cancelled in the middle of each stage; the saved directory resumes to the answer.
 
-    Stops whose directories give the same warm start resume by the same solve (its path does
-    not depend on the clock), so it runs once; a warm start of none (a free range and
-    longitude stopped before the first constant-thrust point: `storage.SavedSolution.warm_start`)
-    starts over, the uninterrupted solve, which the reference is. A stop of a free range and
-    longitude at a smoothed point (costates.json's `stopped_in` and `smoothing`) resumes from
-    there: its first stage is that of the point (RESUMED) and it propagates less than the
-    uninterrupted solve.
+    Up to the first stage whose stop leaves a point of the constant-thrust path of a free
+    range and longitude (costates.json's `stopped_in` and `smoothing`: RESUMED), each stage
+    is stopped by a cancel after its middle recorded line. Stops whose directories give the
+    same warm start resume by the same solve (its path does not depend on the clock), so it
+    runs once; a warm start of none (a free range and longitude stopped before the first
+    constant-thrust point: `storage.SavedSolution.warm_start`) starts over, the
+    uninterrupted solve, which the reference is. From the first point on, each later stage
+    is stopped in a resume of the stop before (after its first line there), so that the
+    chain of resumes goes through the rest of the solve once: every resume from a point
+    starts in the stage of that point (RESUMED) and propagates less than the uninterrupted
+    solve, and the last converges to its transfer.
     """
     case, expected, lines, middles = reference
     spec = lc.load(CASE, case.args())
     resumed = {None: (cli.EXIT_CONVERGED, expected)}
-    free_end = spec.final_longitude == 'free'
-    for stage, index in middles:
+    route = [stage for stage, _ in runs_of(lines)]
+    first = (next(i for i, stage in enumerate(route)  # the searches before it: no point
+                  if stage in RESUMED and stage != 'revolution_search')
+             if spec.final_longitude == 'free' else len(route))
+    point = chained = None
+    for stage, index in middles[:first + 1] + middles[-1:]:
         recorder = Recorder(cancel_after=index + 1)
         solution = lc.solve(spec, progress=recorder, cancel=recorder.cancel)
         # Deterministic: the stopped solve walked the recorded path up to the cancel.
         assert [(line.stage, line.step, line.tau) for line in recorder.lines] == [
             (line.stage, line.step, line.tau) for line in lines[:index + 1]], stage
-        summary = check_report(solution, recorder.lines, 'cancelled', case)
         if index + 1 < len(lines) and lines[index + 1].stage != stage:  # a stage's last line
             assert solution.message.endswith(
                 f', before the first step of the {lines[index + 1].stage} stage')
-        directory = storage.save(solution, tmp_path / f'stop{index}')
+        directory = save_stop(solution, recorder, case, tmp_path / f'stop{index}')
         restart = json.loads((directory / storage.COSTATES_FILE).read_text())
-        assert restart['restart_costates'] == [float(c) for c in solution.restart_costates()]
-        assert np.any(np.abs(restart['costates']) > 1e-3), stage  # a point, not zeros
-        assert json.loads((directory / storage.SUMMARY_FILE).read_text()) == \
-            storage.json_ready(summary)
-        assert restart['stopped_in'] == solution.stats['stopped_in']
-        assert restart['smoothing'] == solution.trajectory.smoothing
         saved = storage.load(directory)
         warm, point = saved.warm_start(spec), saved.resume(spec)
+        if first < len(route) and index == middles[first][1]:
+            chained = directory
+            continue  # resumed by the chain below
         if point is not None:  # a directory written before the two fields: a neighbour
             older = dict(restart)
             del older['smoothing'], older['stopped_in']
@@ -258,16 +295,32 @@ def test_a_cancel_in_the_middle_of_each_stage_reports_it_and_resumes(reference, 
                                          None if point is None else tuple(point.items()))
         if key not in resumed:
             resumed[key] = resume(case, directory)
-        status, again = resumed[key]
-        assert status == cli.EXIT_CONVERGED, (stage, again['message'])
-        if free_end and warm is not None:  # a point of the constant-thrust path: from there
-            assert point is not None and point['stage'] in RESUMED, (stage, point)
-            assert again['stages'][0]['stage'] in RESUMED[point['stage']], (stage, point)
-            assert again['propagations'] < expected['propagations'], (stage, point)
-        assert again['time_of_flight_days'] == pytest.approx(case.days, rel=1e-10)
-        assert again['final_mass_kg'] == pytest.approx(expected['final_mass_kg'], abs=1e-4), \
-            stage
-        assert again['revolutions'] == pytest.approx(expected['revolutions'], abs=1e-6), stage
+        check_resumed(resumed[key], expected, case, stage)
+    if chained is None:
+        return
+    searches = case.searches[len(case.searches) - route[first:].count('revolution_search'):]
+    for stage in route[first + 1:]:
+        saved = storage.load(chained)
+        point = saved.resume(spec)
+        recorder = Recorder(cancel_in=stage)
+        solution = lc.solve(spec, progress=recorder, cancel=recorder.cancel,
+                            initial_costates=saved.warm_start(spec), resume=point)
+        assert recorder.lines[-1].stage == stage, [line.stage for line in recorder.lines]
+        starts_where_it_was(solution.summary(), point, expected)
+        chained = save_stop(solution, recorder, case, tmp_path / f'resumed-{stage}',
+                            searches)
+    status, again = resume(case, chained)
+    starts_where_it_was(again, storage.load(chained).resume(spec), expected)
+    check_resumed((status, again), expected, case, route[-1])
+
+
+def check_resumed(resumed, expected, case, stage):
+    """Check a resume's (exit status, summary): the transfer of the uninterrupted solve."""
+    status, again = resumed
+    assert status == cli.EXIT_CONVERGED, (stage, again['message'])
+    assert again['time_of_flight_days'] == pytest.approx(case.days, rel=1e-10)
+    assert again['final_mass_kg'] == pytest.approx(expected['final_mass_kg'], abs=1e-4), stage
+    assert again['revolutions'] == pytest.approx(expected['revolutions'], abs=1e-6), stage
 
 
 @pytest.mark.slow
