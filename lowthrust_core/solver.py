@@ -89,7 +89,6 @@ class Run:
         other.stats, other.stages = self.stats, self.stages
         other.progress_detail = self.progress_detail
         other.reached, other.stop = self.reached, self.stop
-        other.resume = self.resume
         return other
 
     def problem(self, factory, coarse=True):
