@@ -11,13 +11,15 @@ The route a request takes is asserted from its stages.
 One solve of each records its progress lines (stage, step, tau, and the elapsed time net of
 the compilations it waited for). Then, for each stage, one solve is cancelled after the
 progress call in the middle of that stage (the path of a solve does not depend on the clock,
-so it stops after that very line), and one solve of each request is given the time budget at
-which the recorded solve was in the middle of its middle stage (the machine's load moves
-where it stops). Each stop must report the stage and tau of its own last progress line, no
-quantity of another problem (the requested flight time marked fixed; null for what was not
-reached), and the directory a cancelled solve is saved in must resume: `solve --warm-start
-DIR` converges to the transfer of the uninterrupted solve, from the point it had reached
-when that is a point of the constant-thrust path of a free range and longitude.
+so it stops after that very line), and one runs out of its time budget there (the solver's
+clock made to jump past the budget in that progress call); one solve of each request is also
+given, on the real clock, the time budget at which the recorded solve was in the middle of
+its middle stage (the machine's load moves where it stops). Each stop must report the stage
+and tau of its own last progress line, no quantity of another problem (the requested flight
+time marked fixed; null for what was not reached), and the directory a stopped solve is saved
+in must resume: `solve --warm-start DIR` converges to the transfer of the uninterrupted solve,
+from the point it had reached when that is a point of the constant-thrust path of a free
+range and longitude.
 """
 
 from dataclasses import dataclass
@@ -25,6 +27,7 @@ import io
 import json
 import pathlib
 import re
+import time
 
 import lowthrust_core as lc
 from lowthrust_core import cli, constant_thrust, integrators, storage
@@ -99,25 +102,55 @@ class Recorder:
     """
     Progress hook (six arguments) recording Lines; a cancel hook.
 
-    The cancel comes after `cancel_after` lines, or after the first line of the stage
-    `cancel_in` (in its middle when it has more lines).
+    The stop comes after `cancel_after` lines, or after the first line of the stage
+    `cancel_in` (in its middle when it has more lines): a cancel (`cancel` returns True
+    from then on) or, given a `clock` (Clock), the end of the time budget (the clock jumps
+    past it in that progress call).
     """
 
-    def __init__(self, cancel_after=None, cancel_in=None):
+    def __init__(self, cancel_after=None, cancel_in=None, clock=None):
         self.lines = []
         self.cancel_after = cancel_after
         self.cancel_in = cancel_in
+        self.clock = clock
         self.compiled = sum(integrators.COMPILE_SECONDS.values())
 
     def __call__(self, tau, residual, step, stage, propagations, detail):
         compiling = sum(integrators.COMPILE_SECONDS.values()) - self.compiled
         self.lines.append(Line(stage, int(step), float(tau), detail['elapsed_s'] - compiling,
                                detail.get('time_of_flight_days')))
+        if self.clock is not None and self.due():
+            self.clock.run_out()
 
-    def cancel(self):
+    def due(self):
+        """Whether the stop is due: the line or the stage it comes after was recorded."""
         if self.cancel_in is not None:
             return any(line.stage == self.cancel_in for line in self.lines)
         return self.cancel_after is not None and len(self.lines) >= self.cancel_after
+
+    def cancel(self):
+        return self.clock is None and self.due()
+
+
+class Clock:
+    """
+    time.perf_counter that jumps past the time budget when told (`run_out`).
+
+    Installed in place of time.perf_counter (every clock of the solver: the continuation's
+    budget, the integrator's deadline), so that a time budget ends after a chosen progress
+    line as deterministically as a cancel does.
+    """
+
+    def __init__(self, real):
+        self.real = real
+        self.offset = 0.0
+
+    def __call__(self):
+        return self.real() + self.offset
+
+    def run_out(self):
+        """Move the clock past the end of any budget started before (the largest + 1 s)."""
+        self.offset += spec_module.SOLVER_LIMITS['time_budget_s'][1] + 1.0
 
 
 def runs_of(lines):
@@ -222,9 +255,11 @@ def resume(case, directory):
     return status, json.loads(stdout.getvalue())
 
 
-def save_stop(solution, recorder, case, directory, searches=None):
-    """Check a cancelled solve's report and its saved directory; return the directory."""
-    summary = check_report(solution, recorder.lines, 'cancelled', case, searches)
+def save_stop(solution, recorder, case, directory, stop, searches=None):
+    """Check a stopped solve's report (status `stop`), its saved directory; return it."""
+    summary = check_report(solution, recorder.lines, stop, case, searches)
+    if stop == 'time_budget':
+        assert 'solver.time_budget_s' in solution.message
     directory = storage.save(solution, directory)
     restart = json.loads((directory / storage.COSTATES_FILE).read_text())
     assert restart['restart_costates'] == [float(c) for c in solution.restart_costates()]
@@ -244,9 +279,14 @@ def starts_where_it_was(resumed, point, expected):
 
 
 @pytest.mark.slow
-def test_a_cancel_in_the_middle_of_each_stage_reports_it_and_resumes(reference, tmp_path):
+@pytest.mark.parametrize('stop', ['cancelled', 'time_budget'])
+def test_a_stop_in_the_middle_of_each_stage_reports_it_and_resumes(reference, stop, tmp_path,
+                                                                     monkeypatch):
     """
-    Cancelled in the middle of each stage; the saved directory resumes to the answer.
+    Cancelled, or out of time, in the middle of each stage; the directory resumes to the answer.
+
+    The time budget ends where the cancel comes: the solver's clock (time.perf_counter, a
+    Clock) jumps past the budget in the progress call after which the cancel would come.
 
     Up to the first stage whose stop leaves a point of the constant-thrust path of a free
     range and longitude (costates.json's `stopped_in` and `smoothing`: RESUMED), each stage
@@ -262,6 +302,10 @@ def test_a_cancel_in_the_middle_of_each_stage_reports_it_and_resumes(reference, 
     """
     case, expected, lines, middles = reference
     spec = lc.load(CASE, case.args())
+    clock = None
+    if stop == 'time_budget':
+        clock = Clock(time.perf_counter)
+        monkeypatch.setattr(time, 'perf_counter', clock)
     resumed = {None: (cli.EXIT_CONVERGED, expected)}
     route = [stage for stage, _ in runs_of(lines)]
     first = (next(i for i, stage in enumerate(route)  # the searches before it: no point
@@ -269,15 +313,15 @@ def test_a_cancel_in_the_middle_of_each_stage_reports_it_and_resumes(reference, 
              if spec.final_longitude == 'free' else len(route))
     point = chained = None
     for stage, index in middles[:first + 1] + middles[-1:]:
-        recorder = Recorder(cancel_after=index + 1)
+        recorder = Recorder(cancel_after=index + 1, clock=clock)
         solution = lc.solve(spec, progress=recorder, cancel=recorder.cancel)
-        # Deterministic: the stopped solve walked the recorded path up to the cancel.
+        # Deterministic: the stopped solve walked the recorded path up to the stop.
         assert [(line.stage, line.step, line.tau) for line in recorder.lines] == [
             (line.stage, line.step, line.tau) for line in lines[:index + 1]], stage
         if index + 1 < len(lines) and lines[index + 1].stage != stage:  # a stage's last line
             assert solution.message.endswith(
                 f', before the first step of the {lines[index + 1].stage} stage')
-        directory = save_stop(solution, recorder, case, tmp_path / f'stop{index}')
+        directory = save_stop(solution, recorder, case, tmp_path / f'stop{index}', stop)
         restart = json.loads((directory / storage.COSTATES_FILE).read_text())
         saved = storage.load(directory)
         warm, point = saved.warm_start(spec), saved.resume(spec)
@@ -302,12 +346,12 @@ def test_a_cancel_in_the_middle_of_each_stage_reports_it_and_resumes(reference, 
     for stage in route[first + 1:]:
         saved = storage.load(chained)
         point = saved.resume(spec)
-        recorder = Recorder(cancel_in=stage)
+        recorder = Recorder(cancel_in=stage, clock=clock)
         solution = lc.solve(spec, progress=recorder, cancel=recorder.cancel,
                             initial_costates=saved.warm_start(spec), resume=point)
         assert recorder.lines[-1].stage == stage, [line.stage for line in recorder.lines]
         starts_where_it_was(solution.summary(), point, expected)
-        chained = save_stop(solution, recorder, case, tmp_path / f'resumed-{stage}',
+        chained = save_stop(solution, recorder, case, tmp_path / f'resumed-{stage}', stop,
                             searches)
     status, again = resume(case, chained)
     starts_where_it_was(again, storage.load(chained).resume(spec), expected)
@@ -329,9 +373,9 @@ def test_a_time_budget_ending_in_the_middle_of_the_solve_reports_where_it_stoppe
     A time budget ending in the middle stage of the route reports its own last progress line.
 
     A budget stops the solve through the same interrupt as a cancel (`integrators.Interrupt`),
-    whose report is checked in every stage above; here the budget at which the recorded
-    solve was at the middle line of its middle stage (halved while the solve still finishes
-    in it: the machine's load moves where it stops). It is not resumed (the cancels are).
+    both checked in every stage above with a clock that jumps; here the real clock, with the
+    budget at which the recorded solve was at the middle line of its middle stage (halved
+    while the solve still finishes in it: the machine's load moves where it stops).
     """
     case, _, lines, middles = reference
     lowest = spec_module.SOLVER_LIMITS['time_budget_s'][0]
