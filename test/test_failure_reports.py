@@ -280,8 +280,8 @@ def starts_where_it_was(resumed, point, expected):
 
 @pytest.mark.slow
 @pytest.mark.parametrize('stop', ['cancelled', 'time_budget'])
-def test_a_stop_in_the_middle_of_each_stage_reports_it_and_resumes(reference, stop, tmp_path,
-                                                                     monkeypatch):
+def test_a_stop_in_the_middle_of_each_stage_reports_it_and_resumes(
+        reference, stop, tmp_path, monkeypatch):
     """
     Cancelled, or out of time, in the middle of each stage; the directory resumes to the answer.
 
