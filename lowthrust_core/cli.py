@@ -165,7 +165,8 @@ def outcome_rows(summary, spec=None):
 
     The guess of a free range (from `spec`), the thrust arcs (constant thrust), the
     certificate with its verdict and the revolution search's outcome
-    (`summary['revolution_search']`).
+    (`summary['revolution_search']`, labelled with the problem it searched when that is a
+    step of the solve, such as the fastest transfer of a solve stopped after its search).
     """
     rows = []
     if spec is not None and spec.angular_range == 'free':
@@ -178,7 +179,9 @@ def outcome_rows(summary, spec=None):
         rows.append(('certificate', certificate_text(summary)))
     search = summary.get('revolution_search')
     if isinstance(search, dict):
-        rows.append(('revolution search', search_text(search)))
+        searched = search.get('problem', summary.get('problem'))
+        rows.append(('revolution search' if searched == summary.get('problem')
+                     else f'revolution search ({searched})', search_text(search)))
     return rows
 
 
@@ -291,7 +294,7 @@ def run_solve(args, stdout, stderr):
         print(f'error: cannot read {args.file}: {one_line(error.strerror or error)}',
               file=stderr)
         return EXIT_INVALID
-    warm = None
+    warm = resume = None
     if (args.plots or args.epoch is not None) and args.save is None:
         print('error: --plots and --epoch need --save DIR', file=stderr)
         return EXIT_INVALID
@@ -300,7 +303,8 @@ def run_solve(args, stdout, stderr):
         return EXIT_INVALID
     if args.warm_start is not None:
         try:
-            warm = storage.load(args.warm_start).warm_start(spec)
+            saved = storage.load(args.warm_start)
+            warm, resume = saved.warm_start(spec), saved.resume(spec)
         except (OSError, storage.SolutionFileError) as error:
             print(f'error: cannot warm-start from {args.warm_start}: {one_line(error)}',
                   file=stderr)
@@ -310,7 +314,7 @@ def run_solve(args, stdout, stderr):
     try:
         with InterruptFlag() as interrupted:
             solution = solver.solve(spec, progress=progress, cancel=interrupted,
-                                    initial_costates=warm)
+                                    initial_costates=warm, resume=resume)
             summary = storage.json_ready(solution.summary())
     except KeyboardInterrupt:
         print('error: interrupted', file=stderr)

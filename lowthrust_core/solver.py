@@ -46,9 +46,12 @@ class Run:
     Solution with `solution`.
     """
 
-    def __init__(self, spec, progress, cancel, certify=True):
+    def __init__(self, spec, progress, cancel, certify=True, resume=None):
         self.spec = spec
         self.certify = certify
+        self.resume = resume
+        """Where the warm start of a stopped solve was (`storage.SavedSolution.resume`):
+        {'stage', 'smoothing'}, or None (a neighbour, or no warm start)."""
         tolerance = spec.solver['integrator_tolerance']
         self.polish = tolerance < CONTINUATION_TOLERANCE
         self.coarse = (spec.with_solver(integrator_tolerance=CONTINUATION_TOLERANCE)
@@ -157,11 +160,7 @@ class Run:
         done = (self.stats['propagations'] + self.stats['residual_propagations'] + set_up)
 
         def stage_progress(tau, residual, step):
-            self.reached.update(stage=label, step=int(step), tau=float(tau))
-            if self.progress is not None:
-                detail = dict(self.progress_detail,
-                              elapsed_s=time.perf_counter() - self.started)
-                self.progress(tau, residual, step, label, done + counted.count, detail)
+            self.report(label, tau, residual, step, done + counted.count)
         result = continuation.continue_to_one(counted, z0, settings, stage_progress,
                                               self.cancel, start)
         reason = self.interrupt.reason
@@ -175,13 +174,29 @@ class Run:
         self.stats['propagations'] += result.evaluations + set_up
         self.stats['residual_propagations'] += result.residual_evaluations
         self.stats['integrator_steps_last'] = int(problem.last_steps)
-        if result.status in STOPS:
-            self.stop.setdefault('stage', label)
+        self.stopped_in(label, result.status)
         if record:
             self.record_stage(label, result.status, result.tau, result.steps,
                               result.evaluations + set_up, result.max_residual,
                               result.rejected_steps, result.residual_evaluations)
         return result
+
+    def stopped_in(self, label, status):
+        """Note the stage that was running when the solve was stopped from outside (`STOPS`)."""
+        if status in STOPS:
+            self.stop.setdefault('stage', label)
+
+    def report(self, label, tau, residual, step, propagations):
+        """
+        Make one progress call: where the solve is (`reached`), then the hook, with the detail.
+
+        Every progress call of a solve goes through here, so that a stopped solve reports
+        the stage, step and tau of its last progress line (`stopped_message`).
+        """
+        self.reached.update(stage=label, step=int(step), tau=float(tau))
+        if self.progress is not None:
+            detail = dict(self.progress_detail, elapsed_s=time.perf_counter() - self.started)
+            self.progress(tau, residual, step, label, propagations, detail)
 
     def record_stage(self, label, status, tau, steps, propagations, max_residual,
                      rejected_steps=0, residual_propagations=0):
@@ -205,6 +220,8 @@ class Run:
         self.stats['wall_time_s'] = time.perf_counter() - self.started
         self.stats['stages'] = self.stages
         self.stats['reached'] = dict(self.reached) or None
+        if 'stage' in self.stop:
+            self.stats['stopped_in'] = self.stop['stage']
         return self.stats
 
     def solution(self, converged, status, message, max_residual, tau, costates, trajectory,
@@ -344,7 +361,7 @@ def import_libraries(spec):
         import scipy.optimize  # noqa: F401
 
 
-def solve(spec, progress=None, cancel=None, initial_costates=None, certify=True):
+def solve(spec, progress=None, cancel=None, initial_costates=None, certify=True, resume=None):
     """
     Solve the transfer `spec` with the problem `problems.REGISTRY[spec.problem]`.
 
@@ -364,10 +381,14 @@ def solve(spec, progress=None, cancel=None, initial_costates=None, certify=True)
         problem, and its solution for the others.
     :param certify: fly a converged constant-thrust solution's control again
         (`certificate.certify_solution`, in `Solution.certificate`); False skips it.
+    :param resume: with `initial_costates` the point of a stopped solve of the same spec,
+        where it was (`storage.SavedSolution.resume`: {'stage', 'smoothing'}): a
+        fixed-time solve with the range and longitude free continues from that point
+        (`constant_thrust.ConstantThrust.solve`). None: the costates are a neighbour's.
     :return: A Solution; check `converged`, `status` and `message`.
     """
     import_libraries(spec)
-    run = Run(spec, progress, cancel, certify)
+    run = Run(spec, progress, cancel, certify, resume)
     if initial_costates is None and revolution_search.picks_start(spec):
         run.start_at(revolution_search.start_revolutions(run))
     return problems.get(spec.problem)(run.spec).solve(run, initial_costates)
