@@ -9,8 +9,8 @@ Two models of Montenbruck & Gill (Satellite Orbits, 2000, section 3.4), each in 
   Earth's radius, |r - (r.s^) s^| < R_E, else 1); `conical`, the occulted fraction of the
   Sun's disk of apparent radius a = asin(R_S/|s - r|) by the Earth's disk of apparent
   radius b = asin(R_E/|r|) at the apparent separation c of their centres.
-- `smoothed_factor` (heyoka), for the dynamics: nu = (1 + tanh(u/eps))/2 of the smooth
-  argument
+- `smoothed_factor` (heyoka), for the dynamics, analytic in the state outside the Earth,
+  of the smooth argument
 
       u = (|d| sqrt(r.r - R_E^2) + r.d) / (R_E R_S),
 
@@ -18,22 +18,26 @@ Two models of Montenbruck & Gill (Satellite Orbits, 2000, section 3.4), each in 
   (cos b - cos c)/(a sin b) with a = R_S/|d|: u = 0 exactly on the boundary of the model
   (c = b: the Sun's centre on the Earth's limb, the middle of the penumbra; for parallel
   rays the cylinder), u ~ (c - b)/a near it (the distance of the Sun's centre from the
-  Earth's limb in apparent solar radii: the penumbra is -1 < u < 1), and it is smooth
-  everywhere outside the Earth (no acos, no singularity on the shadow's axis).
+  Earth's limb in apparent solar radii), and it is smooth everywhere outside the Earth (no
+  acos, no singularity on the shadow's axis). cylindrical: nu = (1 + tanh(u/eps))/2, a step
+  as eps -> 0. conical: the model's own occulted fraction (`penumbra`) at u clamped
+  smoothly, over a width eps, between the contacts u_- (c = b - a) and u_+ (c = b + a)
+  (`_Contacts`): inside the penumbra it is the hard factor to rounding, and the largest
+  difference, at the contacts, is about 0.65 eps^1.5 (docs/validation.md, "The Earth's
+  shadow").
 
-The smoothing eps (runtime parameter SMOOTHING) is the half-width of the transition in
-apparent solar radii. For the conical model eps = CONICAL_SMOOTHING (0.62) is the tanh
-closest to the true penumbra (largest difference 0.044 in nu, measured in
-docs/validation.md, section "The Earth's shadow"): sharpening further moves away from the
-model. The cylindrical model is a step, approached as eps -> 0.
+The smoothing eps (runtime parameter SMOOTHING) is the width of the transition in apparent
+solar radii; the continuation sharpens it (`end_conditions.shadow_smoothings`).
 
 A Taylor integrator cannot see the edge coming: past |u/eps| ~ 18, 1 - tanh^2 is 0 in
-double precision, so every Taylor coefficient of nu is 0 and heyoka sizes its steps by the
-orbit alone, which steps over the whole edge (docs/validation.md, "The Earth's shadow in the
-seed cases": errors of 0.1 to 0.6 where the tolerance asked 1e-10 to 1e-14). `edges`
-gives the levels u = +-EDGE_LEVEL eps at which a step must end (`integrators`: events that
-cut the step and let the propagation go on); beyond them nu is 0 or 1 to
-2 exp(-2 EDGE_LEVEL) = 2.5e-14, and from them the coefficients show the edge.
+double precision (the conical clamp's softplus is as flat beyond its contacts), so every
+Taylor coefficient of nu is 0 and heyoka sizes its steps by the orbit alone, which steps
+over the whole edge (docs/validation.md, "The Earth's shadow in the seed cases": errors of
+0.1 to 0.6 where the tolerance asked 1e-10 to 1e-14). `edges` gives the levels at which a
+step must end (`integrators`: events that cut the step and let the propagation go on):
+u = +-EDGE_LEVEL eps for the tanh, EDGE_LEVEL eps outside each contact for the conical
+clamp; beyond them nu is 0 or 1 to 1e-13 or better, and from them the coefficients show
+the edge.
 """
 
 import heyoka as hy
@@ -47,12 +51,23 @@ SUN_RADIUS_KM = 695700.0
 """Radius of the Sun [km] (IAU 2015 resolution B3, nominal)."""
 SMOOTHING = 'eclipse_smoothing'
 """Runtime parameter of the smoothed shadow: the width eps of the tanh in solar radii."""
-CONICAL_SMOOTHING = 0.62
-"""The eps at which the smoothed conical shadow is closest to the model (max |d nu| 0.044)."""
+SATURATION = (1.5, 20.0)
+"""The conical clamp works on w = W tanh(u/W), W = SATURATION[0] + SATURATION[1] eps, with
+|w| < W: the softplus arguments stay below (W + 1)/eps < 700 (no overflow) for eps >
+MIN_SMOOTHING; a broad eps still reaches 0 and 1 (the clamp's fraction comes within
+exp(-(W - 1)/eps) < exp(-20) of them as |u| grows; the contacts are at |w| < 1), and the
+levels EDGE_LEVEL eps outside the contacts lie inside (-W, W) at every eps."""
+MIN_SMOOTHING = 5e-3
+"""Smallest eclipse smoothing of the conical clamp (`SATURATION`)."""
+CONTACT_MARGIN = 1e-10
+"""Fraction of the penumbra by which the clamped u stays inside the contacts: there the overlap
+formula's sqrt(1 - cos^2 alpha) is singular, and cos alpha carries rounding of about 1e-13."""
 MODELS = ('cylindrical', 'conical')
 EDGE_LEVEL = 16.0
-"""|u|/eps of the levels that end a step before the edge (`edges`): nu is flat beyond them to
-2 exp(-32) = 2.5e-14, and 1 - tanh^2 = 5e-14 there is still far above the rounding."""
+"""Distance in eps of the levels that end a step before an edge (`edges`) from u = 0 (the
+tanh: nu flat beyond them to 2 exp(-32) = 2.5e-14, and 1 - tanh^2 = 5e-14 there is still far
+above the rounding) or from a contact (the conical clamp: its fraction within exp(-16) of 0
+or 1, nu within 0.65 (exp(-16) eps)^1.5 < 1e-13 of the hard factor)."""
 
 
 def _ray(model, r, sun):
@@ -79,15 +94,97 @@ def smoothed_argument(model, r, sun, earth_radius, sun_radius):
 
 
 def smoothed_factor(model, r, sun, earth_radius, sun_radius, smoothing):
-    """Smoothed shadow factor nu = (1 + tanh(u/eps))/2 (heyoka), eps = `smoothing`."""
-    u = smoothed_argument(model, r, sun, earth_radius, sun_radius)
-    return 0.5 * (1.0 + hy.tanh(u / smoothing))
+    """
+    Smoothed shadow factor nu (heyoka) of smoothing eps: the hard model's as eps -> 0.
+
+    cylindrical: (1 + tanh(u/eps))/2. conical: the occulted fraction of the Sun's disk
+    (`penumbra`) at the argument u clamped smoothly into the penumbra (`_Contacts`).
+    """
+    if model == 'cylindrical':
+        u = smoothed_argument(model, r, sun, earth_radius, sun_radius)
+        return 0.5 * (1.0 + hy.tanh(u / smoothing))
+    geometry = _Cone(r, sun, earth_radius, sun_radius)
+    contacts = _Contacts(geometry, smoothing)
+    return penumbra(geometry, contacts.clamped)
 
 
 def edge_levels(model, r, sun, earth_radius, sun_radius, smoothing):
-    """Return the expressions u -+ EDGE_LEVEL eps (heyoka), zero where a step must end."""
-    u = smoothed_argument(model, r, sun, earth_radius, sun_radius)
-    return (u - EDGE_LEVEL * smoothing, u + EDGE_LEVEL * smoothing)
+    """
+    Return the expressions whose zeros end a step before the shadow's edges (heyoka).
+
+    cylindrical: u -+ EDGE_LEVEL eps. conical: u at w = w_+ + EDGE_LEVEL eps and at
+    w = w_- - EDGE_LEVEL eps, outside each contact in the saturated argument w, written in u:
+    w is flat to the last bit far from the shadow, and an event is found on the step's
+    polynomial of its expression.
+    """
+    if model == 'cylindrical':
+        u = smoothed_argument(model, r, sun, earth_radius, sun_radius)
+        return (u - EDGE_LEVEL * smoothing, u + EDGE_LEVEL * smoothing)
+    cone = _Cone(r, sun, earth_radius, sun_radius)
+    contacts = _Contacts(cone, smoothing)
+    return (cone.u - contacts.unsaturated(contacts.upper + EDGE_LEVEL * smoothing),
+            cone.u - contacts.unsaturated(contacts.lower - EDGE_LEVEL * smoothing))
+
+
+class _Cone:
+    """The conical model's angles at r: a, b, cos b, the scale q of u and u itself."""
+
+    def __init__(self, r, sun, earth_radius, sun_radius):
+        d = _ray('conical', r, sun)
+        r2 = sum(x * x for x in r)
+        r_norm, d_norm = hy.sqrt(r2), hy.sqrt(sum(x * x for x in d))
+        self.a = hy.asin(sun_radius / d_norm)
+        self.b = hy.asin(earth_radius / r_norm)
+        self.cos_b = hy.sqrt(r2 - earth_radius ** 2) / r_norm
+        self.q = earth_radius * sun_radius / (r_norm * d_norm)
+        self.u = smoothed_argument('conical', r, sun, earth_radius, sun_radius)
+
+    def argument_at(self, c):
+        """u at the separation c of the centres (cos c = cos b - q u)."""
+        return (self.cos_b - hy.cos(c)) / self.q
+
+
+class _Contacts:
+    """u saturated to w, the contacts w_-+ in it, and u clamped smoothly between them."""
+
+    def __init__(self, cone, smoothing):
+        self.width = width = SATURATION[0] + SATURATION[1] * smoothing
+        self.w = width * hy.tanh(cone.u / width)
+        self.upper = width * hy.tanh(cone.argument_at(cone.b + cone.a) / width)
+        self.lower = width * hy.tanh(cone.argument_at(cone.b - cone.a) / width)
+        span = self.upper - self.lower
+        fraction = smoothing / span * (_softplus((self.w - self.lower) / smoothing)
+                                       - _softplus((self.w - self.upper) / smoothing))
+        fraction = CONTACT_MARGIN + (1.0 - 2.0 * CONTACT_MARGIN) * fraction
+        self.clamped = self.unsaturated(self.lower + span * fraction)
+
+    def unsaturated(self, w):
+        """u at the saturated argument w: W atanh(w/W)."""
+        return self.width * hy.atanh(w / self.width)
+
+
+def _softplus(x):
+    """log(1 + e^x) (heyoka); its arguments stay below 700 (`SATURATION`)."""
+    return hy.log(1.0 + hy.exp(x))
+
+
+def penumbra(cone, u):
+    """
+    Fraction of the Sun's disk seen at the argument u of the penumbra (heyoka).
+
+    c from cos c = cos b - q u, then the two-disk overlap of the hard model with
+    cos(alpha) = x/a and sin(beta) = (a/b) sin(alpha): nu = 1 - (alpha - sin alpha cos alpha
+    + (b/a)^2 (beta - sin beta cos beta))/pi (docs/method.md, "The smoothed shadow").
+    """
+    a, b = cone.a, cone.b
+    c = hy.acos(cone.cos_b - cone.q * u)
+    cos_alpha = (c * c + a * a - b * b) / (2.0 * a * c)
+    sin_alpha = hy.sqrt(1.0 - cos_alpha * cos_alpha)
+    sin_beta = a / b * sin_alpha
+    cos_beta = (c - a * cos_alpha) / b
+    area = (hy.acos(cos_alpha) - sin_alpha * cos_alpha
+            + (b / a) ** 2 * (hy.asin(sin_beta) - sin_beta * cos_beta))
+    return 1.0 - area / np.pi
 
 
 def hard_factor(model, r, sun, earth_radius, sun_radius):

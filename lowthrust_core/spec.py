@@ -75,7 +75,7 @@ SOLVER_DEFAULTS = {
     'final_smoothing': 1e-8,
     'eps_s': 1e-10,
     'homotopy': 'hamiltonian',
-    'eclipse_smoothing': 0.62,
+    'eclipse_smoothing': 0.01,
 }
 """Numerical settings (dimensionless, canonical units; time_budget_s in wall-clock seconds)."""
 
@@ -92,7 +92,7 @@ SOLVER_LIMITS = {
     'final_smoothing': (1e-12, 1.0),
     'eps_s': (1e-20, 1e-4),
     'homotopy': ('hamiltonian', 'petukhov_eq30'),
-    'eclipse_smoothing': (1e-3, 10.0),
+    'eclipse_smoothing': (shadow.MIN_SMOOTHING, 10.0),
 }
 for _model in (third_body.Sun, third_body.Moon, shadow.Cylindrical, shadow.Conical):
     forces.register(_model)  # the forces third_body and eclipses switch on (forces.active)
@@ -415,12 +415,6 @@ def _sky(data, days):
     if eclipses not in ECLIPSE_MODELS:
         raise SpecError('eclipses', f'must be one of {", ".join(ECLIPSE_MODELS)}, '
                         f'got {eclipses!r}')
-    if eclipses != 'none':
-        raise SpecError('eclipses', f'{eclipses} is not available yet: case C converges '
-                        'with the conical shadow but does not certify against the hard shadow '
-                        '(6.7e-4 of the target elements), case F stalls sharpening it '
-                        '(docs/validation.md, "The Earth\'s shadow in the seed cases"); only '
-                        'none is accepted')
     epoch = data.get('epoch_utc')
     if epoch is None:
         if bodies or eclipses != 'none':

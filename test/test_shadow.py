@@ -13,6 +13,7 @@ from types import SimpleNamespace
 
 import heyoka as hy
 from lowthrust_core import epochs, integrators, shadow, third_body
+from lowthrust_core import spec as spec_module
 from lowthrust_core.units import CanonicalUnits
 import numpy as np
 import pytest
@@ -21,9 +22,11 @@ UNITS = CanonicalUnits(42164e3, 3.986004418e14)
 KM_DU = 1e3 / UNITS.length_m
 EARTH_RADIUS = shadow.EARTH_RADIUS_KM * KM_DU
 SUN_RADIUS = shadow.SUN_RADIUS_KM * KM_DU
+FINAL = spec_module.SOLVER_DEFAULTS[shadow.SMOOTHING]
+"""The final eclipse smoothing of the continuation."""
 EPOCH = epochs.parse_utc('2027-03-18T00:00:00')
 SPEC = SimpleNamespace(epoch_tdb_jd=EPOCH.tdb, units=UNITS,
-                       solver={shadow.SMOOTHING: shadow.CONICAL_SMOOTHING})
+                       solver={shadow.SMOOTHING: FINAL})
 SECONDS = np.arange(0.0, 3 * 86400.0, 1.0)
 T = SECONDS / UNITS.time_s
 LONGITUDE0 = 1.0
@@ -78,20 +81,63 @@ def orbit():
     return x, K, r, _sun_dynamics()
 
 
-def test_smoothed_conical_against_the_hard_conical(orbit):
+def test_smoothed_conical_converges_to_the_hard_conical(orbit):
+    """
+    The smoothed conical factor is the hard one inside the penumbra and tends to it as eps^1.5.
+
+    Only the clamp at the contacts differs from the model, by about 0.65 eps^1.5 at most
+    (measured 4.1e-3, 1.6e-3 and 6.2e-4 at eps 0.04, 0.02 and 0.01); between nu = 0.1 and
+    0.9 the two agree to 7.5e-11 (the hard formula's acos near 1), the entry and exit times
+    (nu = 0.5, 0.1, 0.9) to 1e-8 s.
+    """
     x, K, r, sun = orbit
     hard = shadow.hard_factor('conical', r, sun, EARTH_RADIUS, SUN_RADIUS)
-    smooth = _smoothed('conical', r, sun, shadow.CONICAL_SMOOTHING)
-    print(f'largest |nu smoothed - nu hard| {np.abs(smooth - hard).max():.3f}')
+    worst = {}
+    for smoothing in (4 * FINAL, 2 * FINAL, FINAL):
+        difference = np.abs(_smoothed('conical', r, sun, smoothing) - hard)
+        worst[smoothing] = difference.max()
+        print(f'conical, eps {smoothing:g}: largest |nu smoothed - nu hard| {worst[smoothing]:.2e}')
+        assert worst[smoothing] < 0.7 * smoothing ** 1.5
+    assert worst[4 * FINAL] > 5.0 * worst[FINAL], 'about 8 = 4^1.5'
+    smooth = _smoothed('conical', r, sun, FINAL)
+    inner = (hard > 0.1) & (hard < 0.9)
+    print(f'inside the penumbra (0.1 < nu < 0.9) within {np.abs(smooth - hard)[inner].max():.1e}')
+    assert np.abs(smooth - hard)[inner].max() < 1e-9
     for level in (0.5, 0.1, 0.9):
         entry, exit_, durations = _compare(smooth, hard, level)
-        print(f'conical, eps {shadow.CONICAL_SMOOTHING}, nu = {level}: entry within '
-              f'{entry:.2f} s, exit within {exit_:.2f} s; eclipses '
+        print(f'conical, eps {FINAL}, nu = {level}: entry within '
+              f'{entry:.1e} s, exit within {exit_:.1e} s; eclipses '
               f'{", ".join(f"{d / 60:.2f}" for d in durations)} min')
-        assert entry < 3.0 and exit_ < 3.0
-    assert np.abs(smooth - hard).max() < 0.06
+        assert entry < 1e-3 and exit_ < 1e-3
     penumbra = (hard > 0.0) & (hard < 1.0)
     assert 100 < penumbra.sum() / 6 < 200, 'a penumbra of about 2 minutes at each edge'
+
+
+def test_the_conical_derivatives_against_central_differences(orbit):
+    """heyoka's derivatives of nu in r and s against central differences across the edges."""
+    x, K, r, sun = orbit
+    hard = shadow.hard_factor('conical', r, sun, EARTH_RADIUS, SUN_RADIUS)
+    picks = [np.argmin(np.abs(hard - level) + (hard == level) * 9) for level in
+             (1e-3, 0.05, 0.5, 0.95, 1.0 - 1e-3)]
+    picks = picks + [picks[0] - 3, picks[-1] + 3]  # just outside the contacts
+    rv, sv = hy.make_vars('rx', 'ry', 'rz'), hy.make_vars('sx', 'sy', 'sz')
+    variables = list(rv) + list(sv)
+    for smoothing in (FINAL, 0.62):
+        nu = shadow.smoothed_factor('conical', list(rv), list(sv), EARTH_RADIUS, SUN_RADIUS,
+                                    smoothing)
+        function = hy.cfunc([nu] + [hy.diff(nu, v) for v in variables], variables)
+        point = np.ascontiguousarray(np.vstack([r, sun])[:, picks])
+        exact = function(point)[1:]
+        step = np.array([1e-7] * 3 + [1e-4] * 3)[:, None]
+        central = np.empty_like(exact)
+        for k in range(6):
+            shift = np.zeros((6, 1))
+            shift[k] = step[k]
+            central[k] = (function(point + shift)[0] - function(point - shift)[0]) / (2 * step[k])
+        error = np.abs(central - exact) / (np.abs(exact).max(axis=0) + 1.0)
+        print(f'eps {smoothing}: largest |d nu/dx - central difference| {error.max():.1e} '
+              f'(relative to max |d nu/dx| + 1, {np.abs(exact).max():.1e})')
+        assert error.max() < 1e-5
 
 
 def test_smoothed_cylindrical_tends_to_the_hard_cylinder(orbit):
@@ -143,25 +189,25 @@ def test_the_thrust_factor_against_its_certificate_form(orbit, force):
     assert np.max(np.abs(edges - edges_hard)) <= 20.0, 'the same 20 s sample'
 
 
-def _thrust_through_the_shadow(tolerance, smoothing, edges, max_delta_t=None):
+def _thrust_through_the_shadow(model, tolerance, smoothing, edges, max_delta_t=None):
     """
     Return the state after three revolutions of a circular orbit pushed through the shadow.
 
-    Radius 1 DU, a tangential push of 1e-2 DU/TU^2 times the smoothed conical nu (the Sun
+    Radius 1 DU, a tangential push of 1e-2 DU/TU^2 times the smoothed nu of `model` (the Sun
     fixed on the x axis, 1 au away), the quadrature w' = nu; with `edges`, the events of
     `integrators.edge_events`.
     """
     r, v = hy.make_vars('x', 'y', 'z'), hy.make_vars('vx', 'vy', 'vz')
     w = hy.make_vars('w')
-    sun = [149597870.7 * KM_DU, 0.0, 0.0]
-    nu = shadow.smoothed_factor('conical', list(r), sun, EARTH_RADIUS, SUN_RADIUS, hy.par[0])
+    sun = [hy.expression(v) for v in (149597870.7 * KM_DU, 0.0, 0.0)]
+    nu = shadow.smoothed_factor(model, list(r), sun, EARTH_RADIUS, SUN_RADIUS, hy.par[0])
     speed = hy.sqrt(sum(c * c for c in v))
     gravity = sum(c * c for c in r) ** 1.5
     system = ([(a, b) for a, b in zip(r, v)]
               + [(b, -a / gravity + 1e-2 * nu * b / speed) for a, b in zip(r, v)] + [(w, nu)])
     events = ([hy.t_event(level, callback=integrators.ContinueStep())
-               for level in shadow.edge_levels('conical', list(r), sun, EARTH_RADIUS,
-                                               SUN_RADIUS, hy.par[0])] if edges else [])
+               for level in shadow.edge_levels(model, list(r), sun, EARTH_RADIUS, SUN_RADIUS,
+                                               hy.par[0])] if edges else [])
     ta = hy.taylor_adaptive(system, [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0], tol=tolerance,
                             pars=[smoothing], t_events=events)
     options = {} if max_delta_t is None else {'max_delta_t': max_delta_t}
@@ -170,23 +216,25 @@ def _thrust_through_the_shadow(tolerance, smoothing, edges, max_delta_t=None):
     return ta.state.copy()
 
 
-@pytest.mark.parametrize('smoothing', [shadow.CONICAL_SMOOTHING, 4.0])
-def test_a_step_ends_before_the_edge_of_the_shadow(smoothing):
+@pytest.mark.parametrize('model, smoothing', [('conical', FINAL), ('conical', 0.1),
+                                              ('cylindrical', 0.62)])
+def test_a_step_ends_before_the_edge_of_the_shadow(model, smoothing):
     """
     A step ends before each edge of the shadow, so the propagation meets its tolerance.
 
     Far from the edge nu is 1 or 0 to double precision, its Taylor coefficients vanish and
     heyoka's steps, sized by the orbit, jump the edge: at 1e-14 the flight through three
-    eclipses misses the reference by 0.66 at eps 0.62 and by 1.8e-4 at eps 4. With the
-    steps ended at u = +-16 eps the propagations at 1e-10 and 1e-14 agree with a reference
-    of steps below 14 s to 1e-8 and 3e-12.
+    eclipses misses the reference by 0.44 (conical, FINAL), 0.11 (conical, eps 0.1) and
+    0.093 (the cylinder's tanh at 0.62). With the steps ended at the levels of
+    `shadow.edge_levels` the propagations at 1e-10 and 1e-14 agree with a reference of steps
+    below 14 s to 2e-10 (conical; the tanh 3e-8) and 1.1e-12.
     """
-    reference = _thrust_through_the_shadow(1e-15, smoothing, False, max_delta_t=1e-3)
-    loose = _thrust_through_the_shadow(1e-10, smoothing, True)
-    tight = _thrust_through_the_shadow(1e-14, smoothing, True)
-    blind = _thrust_through_the_shadow(1e-14, smoothing, False)
-    print(f'eps {smoothing}: with the edges {np.abs(loose - reference).max():.1e} (1e-10), '
-          f'{np.abs(tight - reference).max():.1e} (1e-14); without '
+    reference = _thrust_through_the_shadow(model, 1e-15, smoothing, False, max_delta_t=1e-3)
+    loose = _thrust_through_the_shadow(model, 1e-10, smoothing, True)
+    tight = _thrust_through_the_shadow(model, 1e-14, smoothing, True)
+    blind = _thrust_through_the_shadow(model, 1e-14, smoothing, False)
+    print(f'{model}, eps {smoothing}: with the edges {np.abs(loose - reference).max():.1e} '
+          f'(1e-10), {np.abs(tight - reference).max():.1e} (1e-14); without '
           f'{np.abs(blind - reference).max():.1e}')
     assert np.abs(loose - reference).max() < 1e-7
     assert np.abs(tight - reference).max() < 1e-10

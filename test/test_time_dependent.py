@@ -389,16 +389,17 @@ def test_sky_keys_round_trip_and_default_off():
 
 
 @pytest.mark.parametrize('model', ['cylindrical', 'conical'])
-def test_the_shadow_is_refused_until_its_continuation_converges(model):
-    """The shadow does not yet converge and certify on the seed cases (docs/validation.md)."""
-    with pytest.raises(lc.SpecError) as error:
-        lc.parse(base_dict(epoch_utc='2027-03-20T12:00:00', eclipses=model))
-    assert error.value.field == 'eclipses' and 'not available yet' in error.value.reason
+def test_the_shadow_is_accepted_with_an_epoch(model):
+    """eclipses: cylindrical | conical converge and certify (docs/validation.md); dated."""
+    spec = lc.parse(base_dict(epoch_utc='2027-03-20T12:00:00', eclipses=model))
+    assert spec.eclipses == model and spec.time_dependent
+    assert lc.parse(spec.as_dict()) == spec
+    assert [force.name for force in forces.active(spec)][-1] == f'shadow_{model}'
 
 
 @pytest.mark.parametrize('keys, field', [
     ({'third_body': {'sun': True}}, 'epoch_utc'),
-    ({'eclipses': 'conical'}, 'eclipses'),
+    ({'eclipses': 'conical'}, 'epoch_utc'),
     ({'epoch_utc': '2027-13-40T12:00:00'}, 'epoch_utc'),
     ({'epoch_utc': 'tomorrow'}, 'epoch_utc'),
     ({'epoch_utc': 20270320}, 'epoch_utc'),
@@ -408,6 +409,7 @@ def test_the_shadow_is_refused_until_its_continuation_converges(model):
     ({'third_body': {'jupiter': True}}, 'third_body.jupiter'),
     ({'eclipses': 'penumbral'}, 'eclipses'),
     ({'solver': {'eclipse_smoothing': 0.0}}, 'solver.eclipse_smoothing'),
+    ({'solver': {'eclipse_smoothing': 0.004}}, 'solver.eclipse_smoothing'),  # MIN_SMOOTHING
     ({'solver': {'eclipse_smoothing': 20.0}}, 'solver.eclipse_smoothing'),
 ])
 def test_invalid_sky_keys_name_the_field(keys, field):
