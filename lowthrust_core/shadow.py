@@ -140,7 +140,7 @@ class _Cone:
         self.u = smoothed_argument('conical', r, sun, earth_radius, sun_radius)
 
     def argument_at(self, c):
-        """u at the separation c of the centres (cos c = cos b - q u)."""
+        """Return u at the separation c of the centres (cos c = cos b - q u)."""
         return (self.cos_b - hy.cos(c)) / self.q
 
 
@@ -159,7 +159,7 @@ class _Contacts:
         self.clamped = self.unsaturated(self.lower + span * fraction)
 
     def unsaturated(self, w):
-        """u at the saturated argument w: W atanh(w/W)."""
+        """Return u at the saturated argument w: W atanh(w/W)."""
         return self.width * hy.atanh(w / self.width)
 
 
@@ -170,10 +170,10 @@ def _softplus(x):
 
 def penumbra(cone, u):
     """
-    Fraction of the Sun's disk seen at the argument u of the penumbra (heyoka).
+    Return the fraction of the Sun's disk seen at an argument u inside the penumbra: heyoka.
 
-    c from cos c = cos b - q u, then the two-disk overlap of the hard model with
-    cos(alpha) = x/a and sin(beta) = (a/b) sin(alpha): nu = 1 - (alpha - sin alpha cos alpha
+    The separation c from cos c = cos b - q u, then the two-disk overlap of the hard model,
+    cos alpha = x/a and sin beta = (a/b) sin alpha: nu = 1 - (alpha - sin alpha cos alpha
     + (b/a)^2 (beta - sin beta cos beta))/pi (docs/method.md, "The smoothed shadow").
     """
     a, b = cone.a, cone.b

@@ -20,7 +20,7 @@ Schema (SI, km and degrees; every unit is in the key's name):
     spacecraft: {mass_kg: 1000, thrust_n: 0.29, isp_s: 1800}   # power_w optional
     epoch_utc: 2027-03-20T12:00:00   # departure epoch, ISO 8601 UTC (required by the sky)
     third_body: {sun: false, moon: false}   # optional: the Sun's and the Moon's gravity
-    eclipses: none                # none (cylindrical | conical: refused for now, `_sky`)
+    eclipses: none                # none | cylindrical | conical (the Earth's shadow)
     solver: {}                    # optional, see SOLVER_DEFAULTS
 
 The elements are referred to the mean equator and equinox of J2000 (EME2000); the dynamics

@@ -3,10 +3,11 @@ The smoothed shadow of the dynamics against the hard models of Montenbruck & Gil
 
 A geostationary orbit flown for three days around the March equinox of 2027 (an eclipse
 every night, the longest of the season, about 70 minutes) sampled every second: the
-eclipse entry and exit times (nu crossing 1/2, and the penumbra's levels 0.1 and 0.9) of
-the smoothed conical shadow at its final smoothing against the hard conical one, the
-smoothed cylindrical one against the hard cylinder, and the thrust factor classes (heyoka's
-Sun) against their certificate form (pyerfa's Sun).
+smoothed conical shadow against the hard conical one as its smoothing goes to the final one
+(largest difference, eclipse entry and exit times at nu = 1/2 and at the penumbra's levels
+0.1 and 0.9), its symbolic derivatives against central differences, the smoothed
+cylindrical one against the hard cylinder, the thrust factor classes (heyoka's Sun) against
+their certificate form (pyerfa's Sun), and the steps that end before each edge.
 """
 
 from types import SimpleNamespace
@@ -96,7 +97,8 @@ def test_smoothed_conical_converges_to_the_hard_conical(orbit):
     for smoothing in (4 * FINAL, 2 * FINAL, FINAL):
         difference = np.abs(_smoothed('conical', r, sun, smoothing) - hard)
         worst[smoothing] = difference.max()
-        print(f'conical, eps {smoothing:g}: largest |nu smoothed - nu hard| {worst[smoothing]:.2e}')
+        print(f'conical, eps {smoothing:g}: largest |nu smoothed - nu hard| '
+              f'{worst[smoothing]:.2e}')
         assert worst[smoothing] < 0.7 * smoothing ** 1.5
     assert worst[4 * FINAL] > 5.0 * worst[FINAL], 'about 8 = 4^1.5'
     smooth = _smoothed('conical', r, sun, FINAL)
@@ -114,7 +116,7 @@ def test_smoothed_conical_converges_to_the_hard_conical(orbit):
 
 
 def test_the_conical_derivatives_against_central_differences(orbit):
-    """heyoka's derivatives of nu in r and s against central differences across the edges."""
+    """The derivatives of nu in r and s (heyoka's) against central differences at the edges."""
     x, K, r, sun = orbit
     hard = shadow.hard_factor('conical', r, sun, EARTH_RADIUS, SUN_RADIUS)
     picks = [np.argmin(np.abs(hard - level) + (hard == level) * 9) for level in
