@@ -20,7 +20,7 @@ Schema (SI, km and degrees; every unit is in the key's name):
     spacecraft: {mass_kg: 1000, thrust_n: 0.29, isp_s: 1800}   # power_w optional
     epoch_utc: 2027-03-20T12:00:00   # departure epoch, ISO 8601 UTC (required by the sky)
     third_body: {sun: false, moon: false}   # optional: the Sun's and the Moon's gravity
-    eclipses: none                # none | cylindrical | conical (the Earth's shadow)
+    eclipses: none                # none | conical (the Earth's shadow; cylindrical refused)
     solver: {}                    # optional, see SOLVER_DEFAULTS
 
 The elements are referred to the mean equator and equinox of J2000 (EME2000); the dynamics
@@ -415,6 +415,11 @@ def _sky(data, days):
     if eclipses not in ECLIPSE_MODELS:
         raise SpecError('eclipses', f'must be one of {", ".join(ECLIPSE_MODELS)}, '
                         f'got {eclipses!r}')
+    if eclipses == 'cylindrical':
+        raise SpecError('eclipses', 'cylindrical is not available yet: its tanh step does not '
+                        'sharpen to the final eclipse_smoothing on case C (stalled between '
+                        '0.125 and 0.031 apparent solar radii, docs/validation.md, "The '
+                        'Earth\'s shadow in the seed cases"); use conical')
     epoch = data.get('epoch_utc')
     if epoch is None:
         if bodies or eclipses != 'none':

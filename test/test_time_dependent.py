@@ -388,13 +388,19 @@ def test_sky_keys_round_trip_and_default_off():
     assert dated.epoch_utc == '2027-06-21T12:00:00'
 
 
-@pytest.mark.parametrize('model', ['cylindrical', 'conical'])
-def test_the_shadow_is_accepted_with_an_epoch(model):
-    """eclipses: cylindrical | conical converge and certify (docs/validation.md); dated."""
-    spec = lc.parse(base_dict(epoch_utc='2027-03-20T12:00:00', eclipses=model))
-    assert spec.eclipses == model and spec.time_dependent
+def test_the_conical_shadow_is_accepted_with_an_epoch():
+    """eclipses: conical converges on case C (docs/validation.md); it needs the epoch."""
+    spec = lc.parse(base_dict(epoch_utc='2027-03-20T12:00:00', eclipses='conical'))
+    assert spec.eclipses == 'conical' and spec.time_dependent
     assert lc.parse(spec.as_dict()) == spec
-    assert [force.name for force in forces.active(spec)][-1] == f'shadow_{model}'
+    assert [force.name for force in forces.active(spec)][-1] == 'shadow_conical'
+
+
+def test_the_cylindrical_shadow_is_refused_until_it_sharpens():
+    """Its tanh stalls sharpening on case C (docs/validation.md), naming the field."""
+    with pytest.raises(lc.SpecError) as error:
+        lc.parse(base_dict(epoch_utc='2027-03-20T12:00:00', eclipses='cylindrical'))
+    assert error.value.field == 'eclipses' and 'not available yet' in error.value.reason
 
 
 @pytest.mark.parametrize('keys, field', [
