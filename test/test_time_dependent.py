@@ -388,24 +388,17 @@ def test_sky_keys_round_trip_and_default_off():
     assert dated.epoch_utc == '2027-06-21T12:00:00'
 
 
-def test_the_conical_shadow_is_accepted_with_an_epoch():
-    """eclipses: conical converges on case C (docs/validation.md); it needs the epoch."""
-    spec = lc.parse(base_dict(epoch_utc='2027-03-20T12:00:00', eclipses='conical'))
-    assert spec.eclipses == 'conical' and spec.time_dependent
-    assert lc.parse(spec.as_dict()) == spec
-    assert [force.name for force in forces.active(spec)][-1] == 'shadow_conical'
-
-
-def test_the_cylindrical_shadow_is_refused_until_it_sharpens():
-    """Its tanh stalls sharpening on case C (docs/validation.md), naming the field."""
+@pytest.mark.parametrize('model', ['cylindrical', 'conical'])
+def test_the_shadow_is_refused_until_it_certifies(model):
+    """The shadow converges but does not certify at the equinox (docs/validation.md)."""
     with pytest.raises(lc.SpecError) as error:
-        lc.parse(base_dict(epoch_utc='2027-03-20T12:00:00', eclipses='cylindrical'))
+        lc.parse(base_dict(epoch_utc='2027-03-20T12:00:00', eclipses=model))
     assert error.value.field == 'eclipses' and 'not available yet' in error.value.reason
 
 
 @pytest.mark.parametrize('keys, field', [
     ({'third_body': {'sun': True}}, 'epoch_utc'),
-    ({'eclipses': 'conical'}, 'epoch_utc'),
+    ({'eclipses': 'conical'}, 'eclipses'),
     ({'epoch_utc': '2027-13-40T12:00:00'}, 'epoch_utc'),
     ({'epoch_utc': 'tomorrow'}, 'epoch_utc'),
     ({'epoch_utc': 20270320}, 'epoch_utc'),
