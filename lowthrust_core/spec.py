@@ -418,9 +418,9 @@ def _sky(data, days):
     if eclipses != 'none':
         raise SpecError('eclipses', f'{eclipses} is not available yet: with the exact penumbra '
                         'cases C and F converge with the conical shadow, but at the equinox '
-                        'they certify against the hard shadow to 1e-5 only (the two Suns '
-                        'differ by 3.6e-6 rad, and with the solver models a 3.5e-6 to 8.5e-6 '
-                        'floor remains); the cylindrical one stalls sharpening '
+                        'they certify against the hard shadow to 1e-5 only (the dynamics Sun '
+                        'and the certificate Sun differ by 3.6e-6 rad); the cylindrical one '
+                        'stalls sharpening '
                         '(docs/validation.md, "The Earth\'s shadow in the seed cases"); only '
                         'none is accepted')
     epoch = data.get('epoch_utc')
