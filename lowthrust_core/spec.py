@@ -75,7 +75,7 @@ SOLVER_DEFAULTS = {
     'final_smoothing': 1e-9,
     'eps_s': 1e-10,
     'homotopy': 'hamiltonian',
-    'eclipse_smoothing': 0.62,
+    'eclipse_smoothing': 0.01,
 }
 """Numerical settings (dimensionless, canonical units; time_budget_s in wall-clock seconds)."""
 
@@ -92,7 +92,7 @@ SOLVER_LIMITS = {
     'final_smoothing': (1e-12, 1.0),
     'eps_s': (1e-20, 1e-4),
     'homotopy': ('hamiltonian', 'petukhov_eq30'),
-    'eclipse_smoothing': (1e-3, 10.0),
+    'eclipse_smoothing': (shadow.MIN_SMOOTHING, 10.0),
 }
 for _model in (third_body.Sun, third_body.Moon, shadow.Cylindrical, shadow.Conical):
     forces.register(_model)  # the forces third_body and eclipses switch on (forces.active)
@@ -416,9 +416,11 @@ def _sky(data, days):
         raise SpecError('eclipses', f'must be one of {", ".join(ECLIPSE_MODELS)}, '
                         f'got {eclipses!r}')
     if eclipses != 'none':
-        raise SpecError('eclipses', f'{eclipses} is not available yet: case C converges '
-                        'with the conical shadow but does not certify against the hard shadow '
-                        '(6.7e-4 of the target elements), case F stalls sharpening it '
+        raise SpecError('eclipses', f'{eclipses} is not available yet: with the exact penumbra '
+                        'cases C and F converge with the conical shadow, but at the equinox '
+                        'they certify against the hard shadow to 1e-5 only (the dynamics Sun '
+                        'and the certificate Sun differ by 3.6e-6 rad); the cylindrical one '
+                        'stalls sharpening '
                         '(docs/validation.md, "The Earth\'s shadow in the seed cases"); only '
                         'none is accepted')
     epoch = data.get('epoch_utc')

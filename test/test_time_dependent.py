@@ -415,8 +415,8 @@ def test_sky_keys_round_trip_and_default_off():
 
 
 @pytest.mark.parametrize('model', ['cylindrical', 'conical'])
-def test_the_shadow_is_refused_until_its_continuation_converges(model):
-    """The shadow does not yet converge and certify on the seed cases (docs/validation.md)."""
+def test_the_shadow_is_refused_until_it_certifies(model):
+    """The shadow converges but does not certify at the equinox (docs/validation.md)."""
     with pytest.raises(lc.SpecError) as error:
         lc.parse(base_dict(epoch_utc='2027-03-20T12:00:00', eclipses=model))
     assert error.value.field == 'eclipses' and 'not available yet' in error.value.reason
@@ -434,6 +434,7 @@ def test_the_shadow_is_refused_until_its_continuation_converges(model):
     ({'third_body': {'jupiter': True}}, 'third_body.jupiter'),
     ({'eclipses': 'penumbral'}, 'eclipses'),
     ({'solver': {'eclipse_smoothing': 0.0}}, 'solver.eclipse_smoothing'),
+    ({'solver': {'eclipse_smoothing': 0.004}}, 'solver.eclipse_smoothing'),  # MIN_SMOOTHING
     ({'solver': {'eclipse_smoothing': 20.0}}, 'solver.eclipse_smoothing'),
 ])
 def test_invalid_sky_keys_name_the_field(keys, field):
