@@ -47,9 +47,11 @@ starts from the fastest transfer. Measured (docs/validation.md, "The cheapest tr
 given time"): 0.99, 0.91 on the GTO data at 60 and 65 days (the path answers, the guide's
 range is 4 and 2 revolutions too long there), 0.85, 0.74, 0.66 at 70, 80, 90 days, 0.81 on
 the 80-revolution data at 99.395 days."""
-SHARPENING_FACTOR = 0.1
+SHARPENING_FACTOR = 0.01
 """Factor of the smoothing between two corrections of the sharpening after the continuation
-in the flight time (solver.smoothing down to solver.final_smoothing)."""
+in the flight time or the end conditions (down to solver.final_smoothing), and of its
+inverse when a neighbour is smoothed back: two decades per correction converge in the same
+steps as one did (docs/benchmarks.md, "Two decades per sharpening correction")."""
 SHARP_SMOOTHING = 1e-5
 """Below this smoothing the corrections of the sharpening (and of a neighbour's smoothing
 back) propagate at SHARP_TOLERANCE instead of the continuation's tolerance."""
@@ -726,7 +728,7 @@ class ConstantThrust(contract.Problem):
 
         The neighbour's restart costates (seven costates, K_f, l_t: a sweep's warm start)
         solve its own flight time at solver.final_smoothing; its switches are smoothed back
-        to PATH_SMOOTHING there (eps multiplied by 10 per correction), and the flight time
+        to PATH_SMOOTHING there (eps multiplied by 100 per correction), and the flight time
         is then continued from it like the path from the fastest transfer (`_follow`).
         """
         solver = self.spec.solver
