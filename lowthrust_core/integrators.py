@@ -200,11 +200,11 @@ def edge_events(perturbations, parameters, K):
     """
     Events that end a step at the levels before each thrust factor's edge (`forces`).
 
-    The tanh of the shadow is flat to double precision far from its edge, so its Taylor
-    coefficients vanish and a step sized by the orbit alone can jump the whole edge
-    (`shadow.edges`); a step that ends at the level starts where the coefficients show the
-    edge. After the end event of the regularised systems (its index 0 stays). [] without a
-    thrust factor: the systems compile as before.
+    The smoothed shadow (a tanh, or the clamp of the conical factor) is flat to double
+    precision far from its edge, so its Taylor coefficients vanish and a step sized by the
+    orbit alone can jump the whole edge (`shadow.edges`); a step that ends at the level
+    starts where the coefficients show the edge. After the end event of the regularised
+    systems (its index 0 stays). [] without a thrust factor: the systems compile as before.
     """
     factors = forces.thrust_factors(forces.by_names(perturbations))
     if not factors:
