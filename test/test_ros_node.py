@@ -293,9 +293,14 @@ def test_responsive_while_solving_busy_refusal_and_cancel(node, idle_afterwards)
     assert client.optimise().success
     wait_solving(client, 'long-1')
     # The machine is shared (2 cores): a window disturbed by other processes is measured
-    # again, once; both windows are reported.
+    # again, up to three windows in all, all reported. A reliable DDS sample lost under
+    # load is sent again at the writer's next heartbeat (Fast DDS WriterTimes.heartbeat_period,
+    # 3 s by default: https://docs.ros.org/en/rolling/p/fastdds/generated/
+    # structeprosima_1_1fastdds_1_1rtps_1_1WriterTimes.html),
+    # which once made the second of two windows 3.6 s slow at load 1.3; a node blocked
+    # by its solve is slow in every window.
     windows = []
-    for _ in range(2):
+    for _ in range(3):
         latencies = get_latencies(client, 'long-1')
         windows.append((len(latencies), round(latencies[len(latencies) // 2] * 1e3, 1),
                         round(latencies[int(0.95 * len(latencies))] * 1e3, 1),
