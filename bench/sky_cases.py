@@ -1,0 +1,105 @@
+"""
+The acceptance cases of the real sky (issue 19), solved by the CLI one process each.
+
+    .venv/bin/python bench/sky_cases.py [--cases C F] [--epochs 2027-03-20T12:00:00 ...]
+        [--skies bodies shadow both] [--log FILE]
+
+Each case is solved fuel-optimal by `solve --json` with default settings, at each epoch,
+under each sky: `bodies` (the Sun and the Moon), `shadow` (the conical shadow) and `both`;
+`none` is the Keplerian solve the others are compared with. One line per solve: status,
+final mass, time of flight, thrust arcs, eclipse coasts, time in shadow, the certificate
+(the Cartesian flight with pyerfa's Sun and Moon and the hard shadow: docs/validation.md),
+wall and compile time, the load average before and after. Set LOWTHRUST_CACHE_DIR to share
+the compiled systems between the processes. Measured in docs/validation.md, "The Earth's
+shadow in the seed cases".
+"""
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+
+CASES = {
+    'C': ('config/transfers/seed_ot_20rev.yaml', []),
+    'F': ('config/transfers/seed_ot_10rev.yaml', []),
+}
+"""The seed cases C (20 revolutions, 1.5 N) and F (10 revolutions, 3 N)."""
+SKIES = {
+    'none': [],
+    'bodies': ['third_body.sun=true', 'third_body.moon=true'],
+    'shadow': ['eclipses=conical'],
+    'both': ['third_body.sun=true', 'third_body.moon=true', 'eclipses=conical'],
+}
+"""The forces of each sky, as CLI overrides."""
+
+
+def solve(path, overrides):
+    """Solve one case by the CLI; its summary, the wall time [s] and the loads around it."""
+    command = [sys.executable, '-m', 'lowthrust_core', 'solve', path, '--json']
+    for item in overrides:
+        command += ['--set', item]
+    load = os.getloadavg()[0]
+    started = time.perf_counter()
+    done = subprocess.run(command, capture_output=True, text=True)
+    wall = time.perf_counter() - started
+    try:
+        summary = json.loads(done.stdout)
+    except json.JSONDecodeError:
+        summary = {'status': f'exit {done.returncode}: {done.stderr.strip()[-300:]}'}
+    return summary, wall, (load, os.getloadavg()[0])
+
+
+def number(value, form):
+    """The value formatted, or '-' when absent."""
+    return '-' if value is None else format(value, form)
+
+
+def row(name, epoch, sky, summary, wall, loads):
+    """One line of the table."""
+    certificate = summary.get('certificate') or {}
+    return ' | '.join([
+        name, epoch or '-', sky, str(summary.get('status')),
+        number(summary.get('final_mass_kg'), '.5f'),
+        number(summary.get('time_of_flight_days'), '.5f'),
+        str(summary.get('thrust_arc_count', '-')), str(summary.get('eclipse_count', '-')),
+        number(summary.get('time_in_shadow_days'), '.4f'),
+        number(certificate.get('max_element_error'), '.2e'),
+        number(certificate.get('longitude_error_rad'), '.2e'),
+        f'{wall:.1f}', number(summary.get('compile_time_s'), '.1f'),
+        f'{loads[0]:.2f}-{loads[1]:.2f}'])
+
+
+def main():
+    """Solve every case at every epoch under every sky, one line each."""
+    parser = argparse.ArgumentParser(description=__doc__.split('\n')[1])
+    parser.add_argument('--cases', nargs='+', default=list(CASES), choices=list(CASES))
+    parser.add_argument('--epochs', nargs='+',
+                        default=['2027-03-20T12:00:00', '2027-06-21T12:00:00'])
+    parser.add_argument('--skies', nargs='+', default=['bodies', 'shadow', 'both'],
+                        choices=list(SKIES))
+    parser.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
+                        help='an override for every solve (repeatable)')
+    parser.add_argument('--log', help='append each summary to this JSON-lines file')
+    args = parser.parse_args()
+    print('case | epoch (UTC) | sky | status | final mass [kg] | time of flight [d] | '
+          'thrust arcs | eclipses | in shadow [d] | certificate | longitude [rad] | '
+          'wall [s] | compile [s] | load', flush=True)
+    for name in args.cases:
+        path, overrides = CASES[name]
+        for epoch in args.epochs:
+            for sky in args.skies:
+                timed = [f'epoch_utc={epoch}'] if sky != 'none' else []
+                summary, wall, loads = solve(path, overrides + timed + SKIES[sky] + args.set)
+                print(row(name, epoch if timed else None, sky, summary, wall, loads),
+                      flush=True)
+                if args.log:
+                    with open(args.log, 'a', encoding='utf-8') as log:
+                        log.write(json.dumps({'case': name, 'epoch': epoch, 'sky': sky,
+                                              'wall_s': wall, 'loads': loads,
+                                              'summary': summary}) + '\n')
+
+
+if __name__ == '__main__':
+    main()
