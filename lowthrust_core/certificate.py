@@ -4,7 +4,8 @@ Independent check of a solution: fly its control history in Cartesian coordinate
 The solver integrates equinoctial elements in the auxiliary longitude K with a Taylor method.
 A certificate takes only the control the solver produced, as a history in time of the thrust
 (acceleration, or force with a mass to integrate) in the radial / transverse / normal frame,
-interpolates it with a quintic spline per thrust arc, and integrates the two-body motion
+interpolates it with a quintic spline per stretch of smooth control (a thrust arc, cut where
+it crosses the penumbra of the Earth's shadow), and integrates the two-body motion
 
     dr/dt = v,    dv/dt = -mu r / |r|^3 + g_p(r) + R(r, v)^T a_rtn(t)
     [dm/dt = -|F_rtn(t)| / c,   a_rtn = F_rtn / m      when a thrust force is given]

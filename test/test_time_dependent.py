@@ -27,7 +27,7 @@ import heyoka as hy
 import lowthrust_core as lc
 from lowthrust_core import certificate, dynamics, elements, forces, integrators, problems, shadow
 from lowthrust_core import spec as spec_module
-from lowthrust_core.constant_thrust import ConstantThrustEnd, final_path
+from lowthrust_core.constant_thrust import ConstantThrustEnd, ConstantThrustTrajectory, final_path
 from lowthrust_core.power_limited import costate_scale, PowerLimitedEnd
 import numpy as np
 from numpy.testing import assert_allclose
@@ -473,3 +473,57 @@ def test_power_limited_transfer_through_a_turning_shadow(monkeypatch):
     sunlit = lc.solve(spec)
     assert summary['energy_cost_m2_s3'] > sunlit.summary()['energy_cost_m2_s3']
     assert trajectory.clocked
+
+
+class SmoothedTurningShadow(TurningShadow):
+    """The turning shadow whose certificate form is its smoothed factor (the solver's own)."""
+
+    name = 'test_smoothed_turning_shadow'
+
+    @staticmethod
+    def hard(r, values, t):
+        """Evaluate `TurningShadow.factor` in numpy at r [DU] and t [TU]."""
+        (eps,) = values
+        sun = np.array([math.cos(SUN_RATE * t), math.sin(SUN_RATE * t), 0.0])
+        along = r @ sun
+        off = math.sqrt(r @ r - along ** 2)
+        behind = 0.5 * (1.0 + math.tanh(-along / eps))
+        inside = 0.5 * (1.0 + math.tanh((EARTH_RADIUS - off) / eps))
+        return 1.0 - behind * inside
+
+
+forces.register(SmoothedTurningShadow)
+
+
+@pytest.mark.slow  # compiles the clocked constant-thrust systems with the shadow (6 s)
+def test_the_certificate_with_the_solvers_shadow_retraces_the_extremal(monkeypatch):
+    """
+    Flown with the solver's own factor, a fuel-optimal extremal's control reaches its own end.
+
+    Across the shadow's edge (42 km wide here) the costates and the thrust direction turn
+    within seconds; the control is cut at the edges (`ConstantThrustTrajectory.penumbrae`).
+    One spline over each whole thrust arc missed this end by 3e-8 (elements) and 9e-8 rad
+    (longitude), the cut control by 3e-10 and 5e-10 rad (docs/validation.md, "The Earth's
+    shadow in the seed cases": the floor of case F).
+    """
+    monkeypatch.setattr(forces, 'active',
+                        lambda spec: ACTIVE(spec) + (SmoothedTurningShadow,))
+    spec = spec_of(SEED_C, revolutions=3.0, solver={'eclipse_smoothing': 0.1})
+    kind = problems.get('fuel_optimal')(spec)
+    problem = ConstantThrustEnd(spec, costate_scale(spec), kind.throttle_form(),
+                                kind.regularised, final_path(kind.stages()[-1][1]))
+    costates = np.array([0.14, 0.13, 0.002, -0.17, -0.003, -0.03, -0.13])
+    problem = problem.solved(problem.conditions.join(costates[problem.free],
+                                                     problem.geometry.kf, 0.01))
+    trajectory = ConstantThrustTrajectory(problem, costates)
+    control = trajectory.control_history(certificate.SAMPLES_PER_REVOLUTION)
+    assert len(control.arcs) > len(trajectory.thrust_arcs())  # penumbrae inside thrust arcs
+    g = trajectory.geometry
+    end = trajectory.sample([g.kf])
+    initial = np.concatenate([g.x0[:5], [g.k0]])
+    cert = certificate.certify_control(control, spec.units, initial, end['mee_lk'][0, :5],
+                                       g.kf + end['mee_lk'][0, 5],
+                                       perturbations=certificate.spec_perturbations(spec))
+    assert cert.max_element_error < 2e-9
+    assert abs(cert.longitude_error_rad) < 2e-9
+    assert cert.final_mass_kg == pytest.approx(end['mass'][0] * spec.units.mass_kg, rel=1e-9)
