@@ -43,26 +43,26 @@ import math
 import heyoka as hy
 import numpy as np
 
-from . import epochs
+from . import compile_cache, epochs
 
 MOON_THRESHOLD = 3e-6
 """ELP2000 truncation of the Moon of the Moon's pull."""
-FIT_THRESHOLDS = {'sun': 1e-7, 'moon': 1e-5}
-"""VSOP2013 and ELP2000 truncations of the geocentric Sun the dynamics' ellipse is fitted to."""
+FIT_THRESHOLDS = {'sun': 1e-9, 'moon': 1e-5}
+"""VSOP2013 and ELP2000 truncations of the geocentric Sun the dynamics' Sun is fitted to
+(evaluated at the fit's samples only, never in an integrated system)."""
 FIT_DAYS = 400.0
 """The window [epoch, epoch + FIT_DAYS] of the fit of the Sun's ellipse [days]."""
 FIT_STEP_DAYS = 0.25
 """Spacing of the fitted samples [days]."""
-MOON_SIDEREAL_DAYS = 27.321661
-"""The Moon's sidereal period [days]: the period of the Earth's wobble about the barycentre."""
+START_ECCENTRICITY = 0.0167
+START_MEAN_ANOMALY_J2000_DEG = 357.5291092
+"""The fit's start: the Earth's eccentricity, the Sun's mean anomaly l' at J2000 (Meeus eq.
+47.3; its rate in MEAN_RATES_RAD_MILLENNIUM)."""
 
 AU_KM = 149597870.7
 """The astronomical unit [km] (IAU 2012 resolution B2)."""
 EARTH_GM_ELP, MOON_GM_ELP = (float(mu) for mu in hy.model.get_elp2000_mus())
 """Earth's and Moon's GM [m^3/s^2] of ELP2000 (the Earth-Moon barycentre's mass ratio)."""
-SUN_EMB_GM_AU3_DAY2 = float(sum(hy.model.get_vsop2013_mus()[i] for i in (0, 3)))
-"""GM of the Sun plus the Earth-Moon barycentre [AU^3/day^2] of VSOP2013 (the osculating
-ellipse the fit starts from)."""
 
 EPOCH_PARAMETER = 'epoch_tdb_jc'
 TU_PARAMETER = 'tu_jc'
@@ -119,28 +119,82 @@ def moon_position(centuries, thresh=MOON_THRESHOLD):
     return _apply(fk5_to_eme2000(), hy.model.elp2000_cartesian_fk5(centuries, thresh=thresh))
 
 
-SUN_PARAMETERS = ('sun_e', 'sun_m0', 'sun_n', 'sun_nu') + tuple(
-    f'sun_{vector}{axis}' for vector in 'abcd' for axis in 'xyz')
-"""Runtime parameters of the Sun's ellipse (`sun_ellipse`), values: `sun_values`."""
+def _sun_frequencies():
+    """The periodic terms' frequencies [rad/day] (`SUN_TERMS`), from the mean arguments."""
+    rates = dict(MEAN_RATES_RAD_MILLENNIUM)
+    rates['L'] -= PRECESSION_RAD_MILLENNIUM
+    return tuple(sum(k * rates[name] for name, k in term.items()) / DAYS_PER_MILLENNIUM
+                 for term in SUN_TERMS)
+
+
+DAYS_PER_MILLENNIUM = 365250.0
+PRECESSION_RAD_MILLENNIUM = math.radians(50290.966 / 3600.0)
+"""General precession in longitude [rad/Julian millennium] (5029.0966 arcsec/century, IAU
+1976 / Lieske), which turns the Moon's mean longitude of date into a sidereal one."""
+MEAN_RATES_RAD_MILLENNIUM = {
+    'L': math.radians(4812678.8123421), 'D': math.radians(4452671.114034),
+    'l': math.radians(4771988.675055), 'lp': math.radians(359990.502909),
+    'F': math.radians(4832020.175233),
+    'V': 10213.28555, 'E': 6283.07585, 'J': 529.69097}
+"""Rates of the mean arguments [rad/Julian millennium]: the Moon's mean longitude L (of
+date), elongation D, mean anomaly l, the Sun's mean anomaly l', the Moon's argument of
+latitude F (Chapront-Touze & Chapront's ELP2000-82 values as Meeus, Astronomical
+Algorithms, 2nd ed., eq. 47.1-47.5, give them); the mean longitudes of Venus, the Earth-Moon
+barycentre and Jupiter (the frequencies of VSOP87, Bretagnon & Francou 1988)."""
+SUN_TERMS = (
+    {'L': 1}, {'L': 1, 'l': 1}, {'L': 1, 'D': 2, 'l': -1}, {'L': 1, 'D': -2, 'l': 1},
+    {'L': 1, 'D': 2}, {'L': 1, 'D': -2}, {'F': 1}, {'F': 2, 'L': -1},
+    {'L': 1, 'lp': 1}, {'L': 1, 'lp': -1}, {'L': 1, 'l': 2}, {'L': 1, 'l': -1},
+    {'E': 1, 'J': -1}, {'V': 2, 'E': -2}, {'V': 1, 'E': -1}, {'E': 2, 'J': -2})
+"""The periodic terms of the Sun beside the ellipse, as combinations of the mean arguments.
+The Earth's wobble about the barycentre (-EMB + mu_M/(mu_E + mu_M) r_Moon): the Moon's
+sidereal month L, its eccentricity (L + l, L - l, L + 2l), evection (L +- (2D - l)),
+variation (L +- 2D), annual equation (L +- l'), its inclination (F, 2F - L); the
+barycentre's largest planetary perturbations of periods under two years: Jupiter (E - J,
+399 d; 2E - 2J, 199 d) and Venus (V - E, 584 d; 2V - 2E, 292 d). Chosen by measurement
+(docs/validation.md, section "The Sun and the Moon of the dynamics")."""
+SUN_FREQUENCIES_RAD_DAY = _sun_frequencies()
+"""Frequencies of SUN_TERMS [rad/day] in an inertial frame."""
+
+SUN_PARAMETERS = (('sun_e', 'sun_m0', 'sun_n')
+                  + tuple(f'sun_w{k}' for k in range(len(SUN_TERMS)))
+                  + tuple(f'sun_{vector}{axis}' for vector in 'abc' for axis in 'xyz')
+                  + tuple(f'sun_{vector}{k}{axis}' for k in range(len(SUN_TERMS))
+                          for vector in 'pq' for axis in 'xyz'))
+"""Runtime parameters of the Sun (`sun_ellipse`), values: `sun_values`."""
+
+
+def _split(parameters):
+    """(e, M0, n, frequencies, A, B, C, [(P_k, Q_k)]) of a sequence of SUN_PARAMETERS."""
+    count = len(SUN_TERMS)
+    e, m0, n = parameters[:3]
+    frequencies = parameters[3:3 + count]
+    vectors = [parameters[3 + count + 3 * k:6 + count + 3 * k]
+               for k in range(3 + 2 * count)]
+    return e, m0, n, frequencies, vectors[:3], list(zip(vectors[3::2], vectors[4::2]))
 
 
 def sun_ellipse(t, parameters):
     """
-    Geocentric Sun [DU] in EME2000 at flight time t [TU]: the ellipse fitted over the window.
+    Geocentric Sun [DU] in EME2000 at flight time t [TU]: ellipse and terms fitted over the window.
 
-    s = A (cos E - e) + B sin E + C cos(nu t) + D sin(nu t), E = kepE(e, M0 + n t): the
-    Earth-Moon barycentre's Keplerian ellipse about the Sun seen from the Earth, and the
-    Earth's monthly wobble about the barycentre as a circle of the Moon's sidereal rate nu.
+    s = A (cos E - e) + B sin E + C + sum_k P_k cos(w_k t) + Q_k sin(w_k t),
+    E = kepE(e, M0 + n t): the Earth-Moon barycentre's Keplerian ellipse about the Sun seen
+    from the Earth, and the periodic terms of SUN_TERMS at their fixed frequencies w_k
+    (the Earth's wobble about the barycentre, the planets' largest perturbations).
 
     :param parameters: the expressions (or numbers) of SUN_PARAMETERS, in that order.
     :return: [x, y, z] expressions.
     """
-    e, m0, n, nu = parameters[:4]
-    a, b, c, d = (parameters[4 + 3 * k:7 + 3 * k] for k in range(4))
+    e, m0, n, frequencies, (a, b, c), terms = _split(parameters)
     anomaly = hy.kepE(e, m0 + n * t)
     cos_e, sin_e = hy.cos(anomaly) - e, hy.sin(anomaly)
-    cos_nu, sin_nu = hy.cos(nu * t), hy.sin(nu * t)
-    return [a[k] * cos_e + b[k] * sin_e + c[k] * cos_nu + d[k] * sin_nu for k in range(3)]
+    phases = [w * t for w in frequencies]
+    waves = [(hy.cos(phase), hy.sin(phase)) for phase in phases]
+    return [hy.sum([a[i] * cos_e, b[i] * sin_e, c[i]]
+                   + [term[i] * wave for (p, q), pair in zip(terms, waves)
+                      for term, wave in zip((p, q), pair)])
+            for i in range(3)]
 
 
 def theory_sun_position(centuries, thresh, moon_thresh):
@@ -162,31 +216,45 @@ def theory_sun_position(centuries, thresh, moon_thresh):
 
 @functools.lru_cache(maxsize=None)
 def _theory_sun():
-    """Compiled f(centuries (1, n)) -> (3, n) [AU] of `theory_sun_position` at FIT_THRESHOLDS."""
+    """
+    Compiled f(centuries (1, n)) -> (3, n) [AU] of `theory_sun_position` at FIT_THRESHOLDS.
+
+    In compact mode (5 s to compile against 10 s), kept in the compile cache.
+    """
     centuries = hy.make_vars('centuries')
-    return hy.cfunc(theory_sun_position(centuries, FIT_THRESHOLDS['sun'],
-                                        FIT_THRESHOLDS['moon']), [centuries])
+    return compile_cache.cfunc(theory_sun_position(centuries, FIT_THRESHOLDS['sun'],
+                                                   FIT_THRESHOLDS['moon']),
+                               vars=[centuries], compact_mode=True)
 
 
-@functools.lru_cache(maxsize=None)
-def _barycentre_state():
-    """Compiled f(centuries (1, n)) -> (6, n) of VSOP2013's barycentre [AU, AU/day], ICRS."""
-    centuries = hy.make_vars('centuries')
-    return hy.cfunc(hy.model.vsop2013_cartesian_icrf(3, centuries / 10.0,
-                                                     thresh=FIT_THRESHOLDS['sun'])[:6],
-                    [centuries])
-
-
-def _ellipse_km(fit, days):
-    """Evaluate the fitted ellipse (numpy) at days since the epoch: (3, n) [km]."""
-    e, m0, n, nu = fit[:4]
-    vectors = fit[4:].reshape(4, 3, 1)
+def _kepler(e, m0, n, days):
+    """(cos E - e, sin E) of the ellipse (numpy) at days since the epoch."""
     mean = m0 + n * np.asarray(days, dtype=float)
     anomaly = mean + e * np.sin(mean)
     for _ in range(8):
         anomaly = anomaly - (anomaly - e * np.sin(anomaly) - mean) / (1.0 - e * np.cos(anomaly))
-    return (vectors[0] * (np.cos(anomaly) - e) + vectors[1] * np.sin(anomaly)
-            + vectors[2] * np.cos(nu * days) + vectors[3] * np.sin(nu * days))
+    return np.cos(anomaly) - e, np.sin(anomaly)
+
+
+def _basis(elements, days):
+    """
+    Return the fit's basis at days since the epoch, (n, 3 + 2 len(SUN_TERMS)).
+
+    The functions A, B, C, P_k, Q_k multiply, for the ellipse's elements (e, M0 [rad],
+    n [rad/day]).
+    """
+    columns = list(_kepler(*elements, days)) + [np.ones_like(days)]
+    for w in SUN_FREQUENCIES_RAD_DAY:
+        columns += [np.cos(w * days), np.sin(w * days)]
+    return np.stack(columns, axis=1)
+
+
+def _sun_model_km(fit, days):
+    """Evaluate the fitted Sun (numpy) at days since the epoch: (3, n) [km]."""
+    count = len(SUN_TERMS)
+    days = np.asarray(days, dtype=float)
+    vectors = np.asarray(fit[3 + count:]).reshape(3 + 2 * count, 3)
+    return (_basis(fit[:3], days) @ vectors).T
 
 
 @functools.lru_cache(maxsize=None)
@@ -194,42 +262,32 @@ def sun_fit(epoch_tdb_jd):
     """
     Least-squares fit of `sun_ellipse` to the theories' Sun over [epoch, epoch + FIT_DAYS].
 
-    Started from the osculating ellipse of the barycentre at the epoch (VSOP2013, GM of the
-    Sun and the Earth-Moon barycentre), the wobble from a linear fit at that ellipse; the
-    samples are every FIT_STEP_DAYS. Units: km and days (`sun_values` turns them canonical).
+    The Sun is linear in its vectors and in nothing else but the ellipse's e, M0, n: these
+    three are fitted (scipy's least_squares) with the vectors solved for at each trial
+    (variable projection, by QR), from e = 0.0167 and the Sun's mean anomaly and its rate.
+    Samples every FIT_STEP_DAYS. Units: km and days (`sun_values` turns them canonical).
 
-    :return: the 16 numbers of SUN_PARAMETERS [rad, rad/day, km].
+    :return: the numbers of SUN_PARAMETERS [rad, rad/day, km].
     """
     days = np.arange(0.0, FIT_DAYS + FIT_STEP_DAYS / 2, FIT_STEP_DAYS)
     centuries = (float(epoch_tdb_jd) - epochs.J2000_JD + days) / epochs.DAYS_PER_JULIAN_CENTURY
-    target = _theory_sun()(centuries[None, :]) * AU_KM
-    gm = SUN_EMB_GM_AU3_DAY2 * AU_KM ** 3
-    state = -_barycentre_state()(centuries[:1, None])[:, 0].reshape(2, 3) * AU_KM
-    position, velocity = frame_bias() @ state[0], frame_bias() @ state[1]
-    momentum = np.cross(position, velocity)
-    radius = np.linalg.norm(position)
-    eccentricity = np.cross(velocity, momentum) / gm - position / radius
-    e = np.linalg.norm(eccentricity)
-    axis = 1.0 / (2.0 / radius - velocity @ velocity / gm)
-    periapsis = eccentricity / e
-    normal = np.cross(momentum, periapsis) / np.linalg.norm(momentum)
-    anomaly = math.atan2(position @ velocity / math.sqrt(gm * axis), 1.0 - radius / axis)
-    nu = 2.0 * np.pi / MOON_SIDEREAL_DAYS
-    fit = np.concatenate([[e, anomaly - e * math.sin(anomaly), math.sqrt(gm / axis ** 3), nu],
-                          axis * periapsis, axis * math.sqrt(1.0 - e * e) * normal,
-                          np.zeros(6)])
-    wobble = target - _ellipse_km(fit, days)
-    basis = np.stack([np.cos(nu * days), np.sin(nu * days)], axis=1)
-    fit[10:] = np.linalg.lstsq(basis, wobble.T, rcond=None)[0].ravel()
-    free = [0, 1, 2] + list(range(4, 16))
+    target = (_theory_sun()(centuries[None, :]) * AU_KM).T
 
-    def residual(values):
-        trial = fit.copy()
-        trial[free] = values
-        return (_ellipse_km(trial, days) - target).ravel()
+    def vectors(elements):
+        basis = _basis(elements, days)
+        q, r = np.linalg.qr(basis)
+        return basis, np.linalg.solve(r, q.T @ target)
+
+    def residual(elements):
+        basis, solution = vectors(elements)
+        return (basis @ solution - target).ravel()
+    rate = MEAN_RATES_RAD_MILLENNIUM['lp'] / DAYS_PER_MILLENNIUM
+    start = [START_ECCENTRICITY, math.radians(START_MEAN_ANOMALY_J2000_DEG)
+             + rate * (float(epoch_tdb_jd) - epochs.J2000_JD), rate]
     import scipy.optimize  # 0.46 s to import: only for a solve with the Sun
-    fit[free] = scipy.optimize.least_squares(residual, fit[free], x_scale='jac').x
-    return tuple(float(v) for v in fit)
+    elements = scipy.optimize.least_squares(residual, start, x_scale=[1e-3, 1e-2, 1e-5]).x
+    return (tuple(float(v) for v in elements) + SUN_FREQUENCIES_RAD_DAY
+            + tuple(float(v) for v in vectors(elements)[1].ravel()))
 
 
 def sun_values(epoch_tdb_jd, units):
@@ -237,13 +295,14 @@ def sun_values(epoch_tdb_jd, units):
     fit = sun_fit(float(epoch_tdb_jd))
     tu_days = units.time_s / epochs.SECONDS_PER_DAY
     km_du = 1e3 / units.length_m
-    return ((fit[0], fit[1], fit[2] * tu_days, fit[3] * tu_days)
-            + tuple(v * km_du for v in fit[4:]))
+    rates = 3 + len(SUN_TERMS)
+    return (fit[:2] + tuple(w * tu_days for w in fit[2:rates])
+            + tuple(v * km_du for v in fit[rates:]))
 
 
 def sun_km(epoch_tdb_jd, days):
     """Evaluate the dynamics' Sun (numpy) [km] in EME2000 at TDB days since the epoch: (3, n)."""
-    return _ellipse_km(np.array(sun_fit(float(epoch_tdb_jd))), np.atleast_1d(days))
+    return _sun_model_km(sun_fit(float(epoch_tdb_jd)), np.atleast_1d(days))
 
 
 def time_values(epoch_tdb_jd, units):
