@@ -144,7 +144,7 @@ barycentre and Jupiter (the frequencies of VSOP87, Bretagnon & Francou 1988)."""
 SUN_TERMS = (
     {'L': 1}, {'L': 1, 'l': 1}, {'L': 1, 'D': 2, 'l': -1}, {'L': 1, 'D': -2, 'l': 1},
     {'L': 1, 'D': 2}, {'L': 1, 'D': -2}, {'F': 1}, {'F': 2, 'L': -1},
-    {'L': 1, 'lp': 1}, {'L': 1, 'lp': -1}, {'L': 1, 'l': 2}, {'L': 1, 'l': -1},
+    {'L': 1, 'lp': 1}, {'L': 1, 'lp': -1}, {'L': 1, 'l': 2},
     {'E': 1, 'J': -1}, {'V': 2, 'E': -2}, {'V': 1, 'E': -1}, {'E': 2, 'J': -2})
 """The periodic terms of the Sun beside the ellipse, as combinations of the mean arguments.
 The Earth's wobble about the barycentre (-EMB + mu_M/(mu_E + mu_M) r_Moon): the Moon's

@@ -1,19 +1,20 @@
 """
 The epoch and the geocentric Sun and Moon of the dynamics, against independent formulas.
 
-The Sun and the Moon of the dynamics (an ellipse and a wobble fitted to heyoka's VSOP2013 and
-ELP2000 over the flight window; ELP2000 truncated; in EME2000) against pyerfa's `epv00` and
-`moon98` (a different theory each) at hourly epochs (docs/validation.md, section "The Sun and
-the Moon of the dynamics"). The Moon's bound is derived from the errors of each side: the
-truncation error of ELP2000, measured against the same theory at a much finer threshold
-(1e-8) by bench/sky_models.py, plus the error erfa documents for moon98. The Sun's is the
-accuracy the shadow needs (SUN_ANGLE_RAD). Both sides use the same frame bias matrix (checked
-against erfa's), so the frame adds nothing.
+The Sun and the Moon of the dynamics (an ellipse and periodic terms fitted to heyoka's
+VSOP2013 and ELP2000 over the flight window; ELP2000 truncated; in EME2000) against pyerfa's
+`epv00` and `moon98` (a different theory each) at hourly epochs (docs/validation.md, section
+"The Sun and the Moon of the dynamics"). The Moon's bound is derived from the errors of each
+side: the truncation error of ELP2000, measured against the same theory at a much finer
+threshold (1e-8) by bench/sky_models.py, plus the error erfa documents for moon98. The Sun's
+is the accuracy the certificate of an eclipsing transfer needs (SUN_ANGLE_RAD). Both sides
+use the same frame bias matrix (checked against erfa's), so the frame adds nothing.
 """
 
 import math
 
 import erfa
+import heyoka as hy
 from lowthrust_core import ephemeris, epochs
 from lowthrust_core.units import CanonicalUnits
 import numpy as np
@@ -22,9 +23,15 @@ import pytest
 HOURS_2027 = 2461406.5 + np.arange(0, 365 * 24 + 1) / 24.0
 """TDB Julian dates: every hour of 2027 (the TT - TDB difference, 1.7 ms, is immaterial)."""
 
-SUN_ANGLE_RAD = 2e-5
-"""Bound of the Sun's error over the fitted window, in its direction [rad]: eclipse times at
-GEO to 0.3 s (the shadow needs about 1e-4 rad for a second), the solar tide to 6e-5."""
+SUN_ANGLE_RAD = 2.5e-7
+"""Bound of the Sun's error over the fitted window, in its direction [rad]: what the
+certificate of case C through the equinox's eclipses allows (docs/validation.md, "The
+Earth's shadow in the seed cases"): with the Sun of the dynamics it certifies to 3.1e-7, with
+a Sun 3.6e-6 rad off to 1.03e-5, i.e. 2.8 of the target elements per rad of the Sun's
+direction; within the tolerance 1e-6 the Sun may be (1e-6 - 3.1e-7) / 2.8 = 2.5e-7 rad off."""
+WINDOWS_DAYS = (30.0, 100.0, 250.0, 365.0)
+"""The windows from the epoch over which the Sun is compared (the flights: tens to hundreds
+of days; the fit's window is ephemeris.FIT_DAYS)."""
 MOON_TRUNCATION_KM = (11.8, 5.1)
 """Max and RMS over 2027 of ELP2000 at MOON_THRESHOLD (3e-6) against 1e-8 [km]."""
 MOON98_KM = (31.7, 6.1)
@@ -67,17 +74,19 @@ def test_fk5_to_eme2000_is_a_rotation_by_tens_of_milliarcseconds():
     assert 1e-8 < angle < 50e-3 / 206264.806
 
 
-@pytest.mark.parametrize('epoch_utc', ['2027-03-20T12:00:00', '2027-06-21T12:00:00'])
+@pytest.mark.parametrize('epoch_utc', ['2027-01-01T00:00:00', '2027-03-20T12:00:00',
+                                       '2027-06-21T12:00:00'])
 def test_sun_against_erfa_over_the_fitted_window(epoch_utc):
     epoch = epochs.parse_utc(epoch_utc)
-    days = np.arange(0.0, ephemeris.FIT_DAYS, 1.0 / 24.0)
-    reference = _erfa_sun_km(epoch.tdb + days)
-    distance = np.linalg.norm(ephemeris.sun_km(epoch.tdb, days) - reference, axis=0)
-    angle = distance / np.linalg.norm(reference, axis=0)
-    print(f'Sun against erfa.epv00, {ephemeris.FIT_DAYS:.0f} d hourly from {epoch_utc}: '
-          f'max {distance.max():.0f} km, RMS {np.sqrt(np.mean(distance ** 2)):.0f} km, '
-          f'{angle.max():.2e} rad')
-    assert angle.max() < SUN_ANGLE_RAD
+    for window in WINDOWS_DAYS:
+        days = np.arange(0.0, window, 1.0 / 24.0)
+        reference = _erfa_sun_km(epoch.tdb + days)
+        distance = np.linalg.norm(ephemeris.sun_km(epoch.tdb, days) - reference, axis=0)
+        angle = distance / np.linalg.norm(reference, axis=0)
+        print(f'Sun against erfa.epv00, {window:.0f} d hourly from {epoch_utc}: '
+              f'max {distance.max():.1f} km, RMS {np.sqrt(np.mean(distance ** 2)):.1f} km, '
+              f'{angle.max():.2e} rad')
+        assert angle.max() < SUN_ANGLE_RAD
 
 
 def test_moon_against_erfa_over_2027():
@@ -88,17 +97,37 @@ def test_moon_against_erfa_over_2027():
     assert rms_km < MOON_TRUNCATION_KM[1] + MOON98_KM[1] + THEORY_KM
 
 
-def test_the_earths_wobble_is_in_the_sun():
-    """Without the wobble about the barycentre the Sun is off by ~4670 km (384400/82.3)."""
+@pytest.mark.parametrize('terms, low_km, high_km', [
+    (range(11), 4000.0, 5500.0),  # the Earth's wobble about the barycentre: 384400 km / 82.3
+    (range(11, 15), 500.0, 10000.0),  # Jupiter's and Venus' perturbations of the barycentre
+])
+def test_the_periodic_terms_are_in_the_sun(terms, low_km, high_km):
+    """Without its periodic terms the Sun is off by their size; with them by 0.6 % of it."""
     epoch = epochs.parse_utc('2027-03-20T12:00:00')
     days = np.arange(0.0, ephemeris.FIT_DAYS, 1.0)
     fit = np.array(ephemeris.sun_fit(epoch.tdb))
     reference = _erfa_sun_km(epoch.tdb + days)
     without = fit.copy()
-    without[10:] = 0.0
-    rms_without = _errors(ephemeris._ellipse_km(without, days), reference)[1]
-    assert 4000.0 < rms_without < 5500.0
-    assert _errors(ephemeris._ellipse_km(fit, days), reference)[1] < 0.2 * rms_without
+    first = 3 + len(ephemeris.SUN_TERMS) + 9
+    for k in terms:
+        without[first + 6 * k:first + 6 * k + 6] = 0.0
+    rms_without = _errors(ephemeris._sun_model_km(without, days), reference)[1]
+    assert low_km < rms_without < high_km
+    assert _errors(ephemeris._sun_model_km(fit, days), reference)[1] < 0.006 * low_km
+
+
+def test_the_suns_expression_is_its_numpy_form():
+    epoch = epochs.parse_utc('2027-03-20T12:00:00')
+    units = CanonicalUnits(42164e3, 3.986004418e14)
+    t = hy.make_vars('t')
+    count = len(ephemeris.SUN_PARAMETERS)
+    function = hy.cfunc(ephemeris.sun_ellipse(t, [hy.par[k] for k in range(count)]), [t])
+    days = np.linspace(0.0, ephemeris.FIT_DAYS, 97)
+    flight_tu = days * epochs.SECONDS_PER_DAY / units.time_s
+    values = function(flight_tu[None, :], pars=np.array(ephemeris.sun_values(epoch.tdb, units))
+                      [:, None] * np.ones((1, days.size)))
+    expected = ephemeris.sun_km(epoch.tdb, days) * 1e3 / units.length_m
+    assert np.abs(values - expected).max() < 1e-12 * np.abs(expected).max()
 
 
 def test_time_values_turn_flight_time_into_centuries():
