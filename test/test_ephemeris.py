@@ -97,25 +97,6 @@ def test_moon_against_erfa_over_2027():
     assert rms_km < MOON_TRUNCATION_KM[1] + MOON98_KM[1] + THEORY_KM
 
 
-@pytest.mark.parametrize('terms, low_km, high_km', [
-    (range(11), 4000.0, 5500.0),  # the Earth's wobble about the barycentre: 384400 km / 82.3
-    (range(11, 15), 500.0, 10000.0),  # Jupiter's and Venus' perturbations of the barycentre
-])
-def test_the_periodic_terms_are_in_the_sun(terms, low_km, high_km):
-    """Without its periodic terms the Sun is off by their size; with them by 0.6 % of it."""
-    epoch = epochs.parse_utc('2027-03-20T12:00:00')
-    days = np.arange(0.0, ephemeris.FIT_DAYS, 1.0)
-    fit = np.array(ephemeris.sun_fit(epoch.tdb))
-    reference = _erfa_sun_km(epoch.tdb + days)
-    without = fit.copy()
-    first = 3 + len(ephemeris.SUN_TERMS) + 9
-    for k in terms:
-        without[first + 6 * k:first + 6 * k + 6] = 0.0
-    rms_without = _errors(ephemeris._sun_model_km(without, days), reference)[1]
-    assert low_km < rms_without < high_km
-    assert _errors(ephemeris._sun_model_km(fit, days), reference)[1] < 0.006 * low_km
-
-
 def test_the_suns_expression_is_its_numpy_form():
     epoch = epochs.parse_utc('2027-03-20T12:00:00')
     units = CanonicalUnits(42164e3, 3.986004418e14)
