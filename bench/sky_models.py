@@ -12,8 +12,9 @@ Part 1, the models (`ephemeris`), over 2027 at hourly epochs: for each threshold
 decomposition), its compile time, and its error against the same theory at 1e-8 (the
 truncation error) and against pyerfa's `moon98` (the certificate's); the largest relative
 error of the Moon's tide at GEO distance (20 directions) against moon98's. The Sun: the
-ellipse and wobble fitted over FIT_DAYS from each epoch of EPOCHS (`ephemeris.sun_fit`), its
-operation count, and its error against the theories it is fitted to and against `epv00`.
+ellipse and periodic terms fitted over FIT_DAYS from each epoch of EPOCHS
+(`ephemeris.sun_fit`), its operation count, and its error against the theories it is fitted
+to and against `epv00`.
 
 Part 2, the solver's systems: the constant-thrust extremal system in s (`integrators`, the
 end conditions' stage that carries the sky) with J2 alone and with each sky model added,
@@ -37,7 +38,7 @@ import numpy as np  # noqa: E402
 
 HOURS_2027 = 2461406.5 + np.arange(0, 365 * 24 + 1) / 24.0
 MOON_THRESHOLDS = (1e-3, 3e-4, 1e-4, 3e-5, 1e-5, 3e-6)
-EPOCHS = ('2027-03-20T12:00:00', '2027-06-21T12:00:00')
+EPOCHS = ('2027-01-01T00:00:00', '2027-03-20T12:00:00', '2027-06-21T12:00:00')
 GEO_KM = 42164.0
 SYSTEMS = (('j2',), ('j2', 'sun'), ('j2', 'moon'), ('j2', 'shadow_conical'),
            ('j2', 'sun', 'moon', 'shadow_conical'))
@@ -81,8 +82,10 @@ def ephemeris_table():
               f'{trunc[1]:12.1f}  {versus[0]:11.1f}  {versus[1]:11.1f}  '
               f'{_tide_error(values, reference):.2e}', flush=True)
     t = hy.make_vars('t')
-    ellipse = hy.cfunc(ephemeris.sun_ellipse(t, [hy.par[i] for i in range(16)]), [t])
-    print(f'Sun ellipse: {len(ellipse.dc)} operations; fitted over {ephemeris.FIT_DAYS:.0f} d')
+    count = len(ephemeris.SUN_PARAMETERS)
+    ellipse = hy.cfunc(ephemeris.sun_ellipse(t, [hy.par[i] for i in range(count)]), [t])
+    print(f'Sun: {len(ellipse.dc)} operations, {count} parameters; fitted over '
+          f'{ephemeris.FIT_DAYS:.0f} d')
     print('epoch  fit_s  theory_max_km  theory_rms_km  erfa_max_km  erfa_rms_km  erfa_max_rad')
     for epoch_utc in EPOCHS:
         epoch = epochs.parse_utc(epoch_utc)

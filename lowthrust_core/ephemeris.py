@@ -52,8 +52,10 @@ FIT_THRESHOLDS = {'sun': 1e-9, 'moon': 1e-5}
 (evaluated at the fit's samples only, never in an integrated system)."""
 FIT_DAYS = 400.0
 """The window [epoch, epoch + FIT_DAYS] of the fit of the Sun's ellipse [days]."""
-FIT_STEP_DAYS = 0.25
-"""Spacing of the fitted samples [days]."""
+FIT_STEP_DAYS = 1.0
+"""Spacing of the fitted samples [days]: 9 a period of the shortest term (L + 2l, 9.2 days);
+every 6 hours gives the same Sun to 5e-10 rad, and costs 4 to 10 times more (QR's threads on a
+loaded machine: 2 to 8 s a fit against 0.4 to 1)."""
 START_ECCENTRICITY = 0.0167
 START_MEAN_ANOMALY_J2000_DEG = 357.5291092
 """The fit's start: the Earth's eccentricity, the Sun's mean anomaly l' at J2000 (Meeus eq.

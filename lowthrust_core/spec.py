@@ -39,7 +39,7 @@ import erfa
 import numpy as np
 import yaml
 
-from . import elements, epochs, forces, problems, shadow, third_body
+from . import elements, ephemeris, epochs, forces, problems, shadow, third_body
 from .limits import MAX_REVOLUTIONS, MIN_REVOLUTIONS
 from .units import CanonicalUnits, G0_M_S2
 
@@ -429,6 +429,10 @@ def _sky(data, days):
             raise SpecError('epoch_utc', 'is required with third_body or eclipses (the Sun '
                             'and the Moon move: the forces depend on the date)')
         return None, bodies, eclipses
+    if days is not None and days > ephemeris.FIT_DAYS and ('sun' in bodies or eclipses != 'none'):
+        raise SpecError('time_of_flight_days', f'must be at most {ephemeris.FIT_DAYS:g} days with '
+                        f'the Sun or the shadow, got {days:g}: the Sun of the dynamics is fitted '
+                        'over that window from the epoch and drifts past it (docs/method.md)')
     return _epoch(epoch, days), bodies, eclipses
 
 

@@ -436,6 +436,8 @@ def test_the_shadow_is_refused_until_it_certifies(model):
     ({'solver': {'eclipse_smoothing': 0.0}}, 'solver.eclipse_smoothing'),
     ({'solver': {'eclipse_smoothing': 0.004}}, 'solver.eclipse_smoothing'),  # MIN_SMOOTHING
     ({'solver': {'eclipse_smoothing': 20.0}}, 'solver.eclipse_smoothing'),
+    ({'epoch_utc': '2027-03-20T12:00:00', 'third_body': {'sun': True},
+      'time_of_flight_days': 401.0}, 'time_of_flight_days'),  # past ephemeris.FIT_DAYS
 ])
 def test_invalid_sky_keys_name_the_field(keys, field):
     with pytest.raises(lc.SpecError) as error:
