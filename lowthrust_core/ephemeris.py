@@ -11,12 +11,14 @@ the Earth's shadow"):
 - the Moon: ELP2000 (Chapront-Touze & Chapront), `heyoka.model.elp2000_cartesian_fk5`, the
   geocentric Moon [km] on the mean equator and equinox of J2000 of the FK5, truncated at
   MOON_THRESHOLD; time argument: TDB Julian centuries since J2000;
-- the Sun: `sun_ellipse`, a Keplerian ellipse (heyoka's `kepE`) and a circle of the Moon's
-  sidereal period (the Earth's wobble about the Earth-Moon barycentre), whose 16 numbers
-  are runtime parameters fitted by least squares over [epoch, epoch + FIT_DAYS]
-  (`sun_fit`) to the geocentric Sun of the theories, -EMB + mu_M/(mu_E + mu_M) r_Moon:
-  VSOP2013 (Simon et al. 2013, `heyoka.model.vsop2013_cartesian_icrf(3, ...)`, the
-  heliocentric barycentre on the ICRS axes) and ELP2000 with ELP2000's mass ratio.
+- the Sun: `sun_ellipse`, a Keplerian ellipse (heyoka's `kepE`), a constant and the
+  periodic terms of SUN_TERMS at fixed frequencies (the Earth's wobble about the Earth-Moon
+  barycentre, the planets' largest perturbations of the barycentre), whose numbers are
+  runtime parameters fitted by least squares over [epoch, epoch + FIT_DAYS] (`sun_fit`)
+  to the geocentric Sun of the theories, -EMB + mu_M/(mu_E + mu_M) r_Moon: VSOP2013 (Simon
+  et al. 2013, `heyoka.model.vsop2013_cartesian_icrf(3, ...)`, the heliocentric
+  barycentre on the ICRS axes) and ELP2000 with ELP2000's mass ratio, finely truncated
+  (FIT_THRESHOLDS): the target is evaluated at the fit's samples, never integrated.
 
 The frame: EME2000 here is the mean equator and equinox of J2000 of the IAU 2000 frame bias,
 r_EME2000 = B r_ICRS with B = R1(-eta0) R2(xi0) R3(da0) (IERS Conventions 2010, eq. 5.21:
@@ -51,7 +53,7 @@ FIT_THRESHOLDS = {'sun': 1e-9, 'moon': 1e-5}
 """VSOP2013 and ELP2000 truncations of the geocentric Sun the dynamics' Sun is fitted to
 (evaluated at the fit's samples only, never in an integrated system)."""
 FIT_DAYS = 400.0
-"""The window [epoch, epoch + FIT_DAYS] of the fit of the Sun's ellipse [days]."""
+"""The window [epoch, epoch + FIT_DAYS] of the Sun's fit [days]: the longest fixed flight."""
 FIT_STEP_DAYS = 1.0
 """Spacing of the fitted samples [days]: 9 a period of the shortest term (L + 2l, 9.2 days);
 every 6 hours gives the same Sun to 5e-10 rad, and costs 4 to 10 times more (QR's threads on a
@@ -122,7 +124,7 @@ def moon_position(centuries, thresh=MOON_THRESHOLD):
 
 
 def _sun_frequencies():
-    """The periodic terms' frequencies [rad/day] (`SUN_TERMS`), from the mean arguments."""
+    """Return the periodic terms' frequencies [rad/day] (`SUN_TERMS`) from the mean arguments."""
     rates = dict(MEAN_RATES_RAD_MILLENNIUM)
     rates['L'] -= PRECESSION_RAD_MILLENNIUM
     return tuple(sum(k * rates[name] for name, k in term.items()) / DAYS_PER_MILLENNIUM
@@ -150,7 +152,8 @@ SUN_TERMS = (
     {'E': 1, 'J': -1}, {'V': 2, 'E': -2}, {'V': 1, 'E': -1}, {'E': 2, 'J': -2})
 """The periodic terms of the Sun beside the ellipse, as combinations of the mean arguments.
 The Earth's wobble about the barycentre (-EMB + mu_M/(mu_E + mu_M) r_Moon): the Moon's
-sidereal month L, its eccentricity (L + l, L - l, L + 2l), evection (L +- (2D - l)),
+sidereal month L, its eccentricity (L + l, L + 2l; L - l, of 8.85 years, is the constant
+over the window), evection (L +- (2D - l)),
 variation (L +- 2D), annual equation (L +- l'), its inclination (F, 2F - L); the
 barycentre's largest planetary perturbations of periods under two years: Jupiter (E - J,
 399 d; 2E - 2J, 199 d) and Venus (V - E, 584 d; 2V - 2E, 292 d). Chosen by measurement

@@ -417,10 +417,9 @@ def _sky(data, days):
                         f'got {eclipses!r}')
     if eclipses != 'none':
         raise SpecError('eclipses', f'{eclipses} is not available yet: with the exact penumbra '
-                        'cases C and F converge with the conical shadow, but at the equinox '
-                        'they certify against the hard shadow to 1e-5 only (the dynamics Sun '
-                        'and the certificate Sun differ by 3.6e-6 rad); the cylindrical one '
-                        'stalls sharpening '
+                        'cases C and F converge with the conical shadow and C certifies, but '
+                        'at the equinox F certifies against the hard shadow to 1e-5 only (a '
+                        'floor not explained yet); the cylindrical one stalls sharpening '
                         '(docs/validation.md, "The Earth\'s shadow in the seed cases"); only '
                         'none is accepted')
     epoch = data.get('epoch_utc')
