@@ -133,7 +133,7 @@ def test_position_is_the_numpy_conversion():
 
 @pytest.mark.parametrize('force, position_error_km, distance_km', [
     (third_body.Moon, 11.8 + 31.7 + 1.0, 356000.0 - 42164.0 * 1.6),
-    (third_body.Sun, 2e-5 * 1.52e8, 1.47e8),
+    (third_body.Sun, 2.5e-7 * 1.52e8, 1.47e8),  # test_ephemeris.SUN_ANGLE_RAD
 ])
 def test_the_bodies_against_their_inertial_formula_with_erfa(force, position_error_km,
                                                              distance_km):
