@@ -78,11 +78,12 @@ def test_fk5_to_eme2000_is_a_rotation_by_tens_of_milliarcseconds():
                                        '2027-06-21T12:00:00'])
 def test_sun_against_erfa_over_the_fitted_window(epoch_utc):
     epoch = epochs.parse_utc(epoch_utc)
+    days = np.arange(0.0, max(WINDOWS_DAYS), 1.0 / 24.0)
+    reference = _erfa_sun_km(epoch.tdb + days)
+    distances = np.linalg.norm(ephemeris.sun_km(epoch.tdb, days) - reference, axis=0)
+    angles = distances / np.linalg.norm(reference, axis=0)
     for window in WINDOWS_DAYS:
-        days = np.arange(0.0, window, 1.0 / 24.0)
-        reference = _erfa_sun_km(epoch.tdb + days)
-        distance = np.linalg.norm(ephemeris.sun_km(epoch.tdb, days) - reference, axis=0)
-        angle = distance / np.linalg.norm(reference, axis=0)
+        distance, angle = distances[days < window], angles[days < window]
         print(f'Sun against erfa.epv00, {window:.0f} d hourly from {epoch_utc}: '
               f'max {distance.max():.1f} km, RMS {np.sqrt(np.mean(distance ** 2)):.1f} km, '
               f'{angle.max():.2e} rad')
