@@ -1,5 +1,5 @@
 """
-The acceptance cases of the real sky (issue 19), solved by the CLI one process each.
+The seed cases C and F under the real sky (Sun, Moon, shadow), solved by the CLI one process each.
 
     .venv/bin/python bench/sky_cases.py [--cases C F] [--epochs 2027-03-20T12:00:00 ...]
         [--skies bodies shadow both] [--log FILE]
