@@ -52,12 +52,12 @@ def solve(path, overrides):
 
 
 def number(value, form):
-    """The value formatted, or '-' when absent."""
+    """Format the value, or give - when absent."""
     return '-' if value is None else format(value, form)
 
 
 def row(name, epoch, sky, summary, wall, loads):
-    """One line of the table."""
+    """Return one line of the table."""
     certificate = summary.get('certificate') or {}
     return ' | '.join([
         name, epoch or '-', sky, str(summary.get('status')),
