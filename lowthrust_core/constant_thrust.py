@@ -37,9 +37,12 @@ from .integrators import reset
 from .power_limited import costate_scale, Geometry, PowerLimited
 
 PATH_SMOOTHING = 1e-2
-"""Smoothing eps of the continuation in the flight time (`FuelOptimal._from_fastest`): the
-coast arcs open over a wider range of flight times than at solver.smoothing, in fewer steps
-(measured in docs/validation.md, "The cheapest transfer in a given time")."""
+"""Smoothing eps at which a fixed-time, free-range and free-longitude solve moves its flight
+time and range: the continuation in the flight time (`FuelOptimal._from_fastest`) and the
+guide's end conditions (`ConstantThrust._smooth_end`). The coast arcs open over a wider range
+of flight times than at solver.smoothing, in fewer steps (measured in docs/validation.md,
+"The cheapest transfer in a given time", and docs/benchmarks.md, "The guide's end conditions
+at the path's smoothing")."""
 GUIDE_RATIO = 0.88
 """Largest rms acceleration of the power-limited optimum, over T/m0, at which it guides a
 fixed-time, free-range fuel-optimal solve (`ConstantThrust._free_end`); above it the solve
@@ -672,7 +675,7 @@ class ConstantThrust(contract.Problem):
         problem with the same end conditions is searched over revolutions
         (`revolution_search`), and this problem solved by its stages from the range it
         returns, the end conditions (the range, the longitude and the time) at
-        solver.smoothing before the switches are sharpened (`_smooth_end`): the trough of
+        PATH_SMOOTHING before the switches are sharpened (`_smooth_end`): the trough of
         the cost along the range nearest the power-limited optimum. None when a step does
         not converge (not when the solve is stopped).
 
@@ -830,7 +833,7 @@ class ConstantThrust(contract.Problem):
 
     def _ends_before_sharpening(self, plan):
         """
-        Tell whether the end conditions' stage runs at solver.smoothing, before the sharpening.
+        Tell whether the end conditions' stage runs before the sharpening (`_end_smoothing`).
 
         A fuel-optimal transfer whose end is not the paper's, without a force that depends on
         time or a shadow (those are brought in by `end_conditions.free_end_stage`): its
@@ -843,11 +846,26 @@ class ConstantThrust(contract.Problem):
                 and not end_conditions.clocked(self.spec)
                 and not end_conditions.shadow_smoothings(self.spec))
 
-    def _smooth_end(self, run, start):
-        """Solve the end conditions at solver.smoothing from the paper's solution, sharpen."""
+    def _end_smoothing(self):
+        """
+        Smoothing eps of the end conditions' stage before the sharpening (`_smooth_end`).
+
+        At a fixed time with the range and the longitude free (the guide's route) the stage
+        moves the flight time and the range, as the path in the flight time does: at
+        PATH_SMOOTHING, where a coast arc's edge moves smoothly with them (at
+        solver.smoothing the stage of the GTO data at 80 days took 11 steps and rejected 12);
+        else (a fixed range, or a fixed arrival longitude) at solver.smoothing.
+        """
         solver = self.spec.solver
-        eps = solver['smoothing']
-        eps_s_scale = solver['eps_s'] / eps ** 2
+        if self._guided() and self.spec.time_of_flight_days is not None:
+            return max(PATH_SMOOTHING, solver['smoothing'])
+        return solver['smoothing']
+
+    def _smooth_end(self, run, start):
+        """Solve the end conditions at `_end_smoothing` from the paper's solution, sharpen."""
+        solver = self.spec.solver
+        eps = self._end_smoothing()
+        eps_s_scale = solver['eps_s'] / solver['smoothing'] ** 2
         problem = run.problem(lambda spec: self._end_at(spec, eps, eps_s_scale))
         conditions = problem.conditions
         z0 = conditions.join(start, conditions.geometry.kf, 0.0)
@@ -895,7 +913,8 @@ class ConstantThrust(contract.Problem):
         label, result, z = 'warm_start', None, None
         early = self._ends_before_sharpening(plan)
         if early:
-            plan = plan[:1]
+            label, (w0, w1, eps0, _, eps_s0, eps_s1) = plan[0]
+            plan = [(label, (w0, w1, eps0, self._end_smoothing() - eps0, eps_s0, eps_s1))]
         if plan is not None:
             problem = run.problem(self.shooting)
             z = warm[problem.free]
