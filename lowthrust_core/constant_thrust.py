@@ -797,20 +797,8 @@ class ConstantThrust(contract.Problem):
         finished (certified when it converged).
         """
         solver = self.spec.solver
-        eps_s_scale = solver['eps_s'] / solver['smoothing'] ** 2
-        eps2 = solver['final_smoothing']
-        while result.converged and eps > eps2 * (1.0 + 1e-9):
-            eps = max(eps2, eps * SHARPENING_FACTOR)
-            if problem.spec.solver['integrator_tolerance'] != self._sharpening_tolerance(run, eps):
-                problem = self._sharpening_problem(run, eps, eps_s_scale)
-            problem.set_stage(1.0, 0.0, eps, 0.0, eps_s_scale * eps ** 2, 0.0)
-            try:
-                system = problem.system(result.z)
-            except integrators.IntegrationError as error:  # stopped, or no propagation
-                result = end_conditions.start_failed(run, result.z, error, 'sharpen_switches')
-                break
-            result = run.continue_stage('sharpen_switches', problem, system, result.z,
-                                        run.stage_end_tolerance(), set_up=1)
+        result, problem, eps = self._sharpen_to(run, result, problem, eps,
+                                                solver['final_smoothing'])
         label = run.stages[-1]['stage']
         if result.converged and run.polish:
             fine = run.problem(self.end_shooting, coarse=False)
@@ -830,6 +818,29 @@ class ConstantThrust(contract.Problem):
         problem = problem.solved(result.z)
         costates = problem.full_costates(problem.conditions.split(result.z)[0])
         return self._finish(run, result, problem, costates, label)
+
+    def _sharpen_to(self, run, result, problem, eps, target, range_held=False):
+        """
+        Sharpen the switches from the smoothing eps down to target (`_sharpen`).
+
+        :param range_held: the range of `problem` is held fixed (`_smooth_end`).
+        :return: (the last result, its shooting function, the smoothing reached).
+        """
+        solver = self.spec.solver
+        eps_s_scale = solver['eps_s'] / solver['smoothing'] ** 2
+        while result.converged and eps > target * (1.0 + 1e-9):
+            eps = max(target, eps * SHARPENING_FACTOR)
+            if problem.spec.solver['integrator_tolerance'] != self._sharpening_tolerance(run, eps):
+                problem = self._sharpening_problem(run, eps, eps_s_scale, range_held)
+            problem.set_stage(1.0, 0.0, eps, 0.0, eps_s_scale * eps ** 2, 0.0)
+            try:
+                system = problem.system(result.z)
+            except integrators.IntegrationError as error:  # stopped, or no propagation
+                result = end_conditions.start_failed(run, result.z, error, 'sharpen_switches')
+                break
+            result = run.continue_stage('sharpen_switches', problem, system, result.z,
+                                        run.stage_end_tolerance(), set_up=1)
+        return result, problem, eps
 
     def _ends_before_sharpening(self, plan):
         """
@@ -851,10 +862,10 @@ class ConstantThrust(contract.Problem):
         Smoothing eps of the end conditions' stage before the sharpening (`_smooth_end`).
 
         At a fixed time with the range and the longitude free (the guide's route) the stage
-        moves the flight time and the range, as the path in the flight time does: at
-        PATH_SMOOTHING, where a coast arc's edge moves smoothly with them (at
-        solver.smoothing the stage of the GTO data at 80 days took 11 steps and rejected 12);
-        else (a fixed range, or a fixed arrival longitude) at solver.smoothing.
+        moves the flight time, as the path in the flight time does: at PATH_SMOOTHING, where
+        a coast arc's edge moves smoothly with it (at solver.smoothing the stage of the GTO
+        data at 80 days took 11 steps and rejected 12); else (a fixed range, or a fixed
+        arrival longitude) at solver.smoothing.
         """
         solver = self.spec.solver
         if self._guided() and self.spec.time_of_flight_days is not None:
@@ -862,11 +873,22 @@ class ConstantThrust(contract.Problem):
         return solver['smoothing']
 
     def _smooth_end(self, run, start):
-        """Solve the end conditions at `_end_smoothing` from the paper's solution, sharpen."""
+        """
+        Solve the end conditions at `_end_smoothing` from the paper's solution, sharpen.
+
+        Above solver.smoothing (the guide's route) the range is held at the guide's while
+        the flight time and the longitude move and the switches are sharpened to
+        solver.smoothing; the range is freed there, another stage of the end conditions:
+        the troughs of the cost along the range at PATH_SMOOTHING are not those of the
+        sharp switches (on the GTO data at 70 days the range freed at 1e-2 ends on a trough
+        93 g lighter than the one at solver.smoothing, docs/benchmarks.md, "The guide's end
+        conditions at the path's smoothing").
+        """
         solver = self.spec.solver
         eps = self._end_smoothing()
         eps_s_scale = solver['eps_s'] / solver['smoothing'] ** 2
-        problem = run.problem(lambda spec: self._end_at(spec, eps, eps_s_scale))
+        held = eps > solver['smoothing']
+        problem = self._sharpening_problem(run, eps, eps_s_scale, held)
         conditions = problem.conditions
         z0 = conditions.join(start, conditions.geometry.kf, 0.0)
         try:
@@ -876,6 +898,20 @@ class ConstantThrust(contract.Problem):
         else:
             result = run.continue_stage(end_conditions.STAGE, problem, system, z0,
                                         run.stage_end_tolerance(), set_up=1)
+        if held:
+            result, problem, eps = self._sharpen_to(run, result, problem, eps,
+                                                    solver['smoothing'], range_held=True)
+            if result.converged:
+                costates, k_final, l_t = problem.conditions.split(result.z)
+                problem = self._sharpening_problem(run, eps, eps_s_scale)
+                z = problem.conditions.join(costates, k_final, l_t)
+                try:
+                    system = problem.system(z)
+                except integrators.IntegrationError as error:
+                    result = end_conditions.start_failed(run, z, error, end_conditions.STAGE)
+                else:
+                    result = run.continue_stage(end_conditions.STAGE, problem, system, z,
+                                                run.stage_end_tolerance(), set_up=1)
         return self._sharpen(run, result, problem, eps)
 
     def _sharpening_tolerance(self, run, eps):
@@ -885,11 +921,20 @@ class ConstantThrust(contract.Problem):
             return min(coarse, max(SHARP_TOLERANCE, self.spec.solver['integrator_tolerance']))
         return coarse
 
-    def _sharpening_problem(self, run, eps, eps_s_scale):
-        """Return the end-conditions shooting function at the smoothing eps, for corrections."""
+    def _sharpening_problem(self, run, eps, eps_s_scale, range_held=False):
+        """
+        Return the end-conditions shooting function at the smoothing eps, for corrections.
+
+        :param range_held: with the range of the spec's revolutions held fixed.
+        """
         tolerance = self._sharpening_tolerance(run, eps)
-        return run.problem(lambda spec: self._end_at(
-            spec.with_solver(integrator_tolerance=tolerance), eps, eps_s_scale))
+
+        def factory(spec):
+            if range_held:
+                spec = dataclasses.replace(spec, angular_range='fixed')
+            return self._end_at(spec.with_solver(integrator_tolerance=tolerance), eps,
+                                eps_s_scale)
+        return run.problem(factory)
 
     def _end_at(self, spec, eps, eps_s_scale):
         """Return the end-conditions shooting function of `spec` at the smoothing eps."""
