@@ -43,6 +43,12 @@ guide's end conditions (`ConstantThrust._smooth_end`). The coast arcs open over 
 of flight times than at solver.smoothing, in fewer steps (measured in docs/validation.md,
 "The cheapest transfer in a given time", and docs/benchmarks.md, "The guide's end conditions
 at the path's smoothing")."""
+HELD_RANGE_STAGE = 'time_at_range'
+"""Label of the guide's end-conditions stage with the range held at the guide's: the flight
+time and the longitude move (`ConstantThrust._smooth_end`)."""
+HELD_SHARPENING_STAGE = 'sharpen_at_range'
+"""Label of the sharpening at the guide's range, down to solver.smoothing, before the range is
+freed (`ConstantThrust._free_the_range`)."""
 GUIDE_RATIO = 0.88
 """Largest rms acceleration of the power-limited optimum, over T/m0, at which it guides a
 fixed-time, free-range fuel-optimal solve (`ConstantThrust._free_end`); above it the solve
@@ -703,17 +709,22 @@ class ConstantThrust(contract.Problem):
         path in the flight time or the search after it, the path goes on from the point's
         own flight time at its smoothing (`_follow`); stopped in the end conditions or the
         sharpening, the correction that was running is made again at the point's smoothing
-        and the sharpening goes on from there (`_sharpen`). Without it (a neighbour's
-        costates), or stopped elsewhere: `_from_neighbour`.
+        and the sharpening goes on from there (`_sharpen`; at the guide's range, held at the
+        point's K_f, `_free_the_range`). Without it (a neighbour's costates), or stopped
+        elsewhere: `_from_neighbour`.
         """
         stage = None if run.resume is None else run.resume['stage']
         eps = None if run.resume is None else run.resume['smoothing']
         if stage in ('flight_time', 'revolution_search'):  # flight_time_path.STAGE, the search
             return self._follow(run, warm, eps)
-        if stage not in (end_conditions.STAGE, 'sharpen_switches'):
+        held = stage in (HELD_RANGE_STAGE, HELD_SHARPENING_STAGE)
+        if stage not in (end_conditions.STAGE, 'sharpen_switches') and not held:
             return self._from_neighbour(run, warm)
         solver = self.spec.solver
-        problem = self._sharpening_problem(run, eps, solver['eps_s'] / solver['smoothing'] ** 2)
+        if held:  # the range held at the point's
+            run.start_at(end_conditions.revolutions(Geometry(self.spec), warm[len(COSTATES)]))
+        problem = self._sharpening_problem(run, eps, solver['eps_s'] / solver['smoothing'] ** 2,
+                                           held)
         z = problem.conditions.join(warm[problem.free], warm[len(COSTATES)],
                                     warm[len(COSTATES) + 1])
         try:
@@ -723,6 +734,9 @@ class ConstantThrust(contract.Problem):
         else:
             result = run.continue_stage(stage, problem, system, z, run.stage_end_tolerance(),
                                         set_up=1)
+        if held:
+            solution = self._free_the_range(run, result, problem, eps)
+            return dataclasses.replace(solution, spec=self.spec)
         return self._sharpen(run, result, problem, eps)
 
     def _from_neighbour(self, run, warm):
@@ -823,11 +837,13 @@ class ConstantThrust(contract.Problem):
         """
         Sharpen the switches from the smoothing eps down to target (`_sharpen`).
 
-        :param range_held: the range of `problem` is held fixed (`_smooth_end`).
+        :param range_held: the range of `problem` is held fixed (`_smooth_end`): the stages
+            are labelled HELD_SHARPENING_STAGE.
         :return: (the last result, its shooting function, the smoothing reached).
         """
         solver = self.spec.solver
         eps_s_scale = solver['eps_s'] / solver['smoothing'] ** 2
+        label = HELD_SHARPENING_STAGE if range_held else 'sharpen_switches'
         while result.converged and eps > target * (1.0 + 1e-9):
             eps = max(target, eps * SHARPENING_FACTOR)
             if problem.spec.solver['integrator_tolerance'] != self._sharpening_tolerance(run, eps):
@@ -836,9 +852,9 @@ class ConstantThrust(contract.Problem):
             try:
                 system = problem.system(result.z)
             except integrators.IntegrationError as error:  # stopped, or no propagation
-                result = end_conditions.start_failed(run, result.z, error, 'sharpen_switches')
+                result = end_conditions.start_failed(run, result.z, error, label)
                 break
-            result = run.continue_stage('sharpen_switches', problem, system, result.z,
+            result = run.continue_stage(label, problem, system, result.z,
                                         run.stage_end_tolerance(), set_up=1)
         return result, problem, eps
 
@@ -877,41 +893,53 @@ class ConstantThrust(contract.Problem):
         Solve the end conditions at `_end_smoothing` from the paper's solution, sharpen.
 
         Above solver.smoothing (the guide's route) the range is held at the guide's while
-        the flight time and the longitude move and the switches are sharpened to
-        solver.smoothing; the range is freed there, another stage of the end conditions:
-        the troughs of the cost along the range at PATH_SMOOTHING are not those of the
-        sharp switches (on the GTO data at 70 days the range freed at 1e-2 ends on a trough
-        93 g lighter than the one at solver.smoothing, docs/benchmarks.md, "The guide's end
-        conditions at the path's smoothing").
+        the flight time and the longitude move (HELD_RANGE_STAGE), and it is freed only
+        at solver.smoothing (`_free_the_range`): the troughs of the cost along the range
+        at PATH_SMOOTHING are not those of the sharp switches (on the GTO data at 70 days
+        the range freed at 1e-2 ends on a trough 93 g lighter, docs/benchmarks.md, "The
+        guide's end conditions at the path's smoothing").
         """
         solver = self.spec.solver
         eps = self._end_smoothing()
         eps_s_scale = solver['eps_s'] / solver['smoothing'] ** 2
         held = eps > solver['smoothing']
+        label = HELD_RANGE_STAGE if held else end_conditions.STAGE
         problem = self._sharpening_problem(run, eps, eps_s_scale, held)
         conditions = problem.conditions
         z0 = conditions.join(start, conditions.geometry.kf, 0.0)
         try:
             system = problem.system(z0)
         except integrators.IntegrationError as error:
-            result = end_conditions.start_failed(run, z0, error, end_conditions.STAGE)
+            result = end_conditions.start_failed(run, z0, error, label)
         else:
-            result = run.continue_stage(end_conditions.STAGE, problem, system, z0,
-                                        run.stage_end_tolerance(), set_up=1)
+            result = run.continue_stage(label, problem, system, z0, run.stage_end_tolerance(),
+                                        set_up=1)
         if held:
-            result, problem, eps = self._sharpen_to(run, result, problem, eps,
-                                                    solver['smoothing'], range_held=True)
-            if result.converged:
-                costates, k_final, l_t = problem.conditions.split(result.z)
-                problem = self._sharpening_problem(run, eps, eps_s_scale)
-                z = problem.conditions.join(costates, k_final, l_t)
-                try:
-                    system = problem.system(z)
-                except integrators.IntegrationError as error:
-                    result = end_conditions.start_failed(run, z, error, end_conditions.STAGE)
-                else:
-                    result = run.continue_stage(end_conditions.STAGE, problem, system, z,
-                                                run.stage_end_tolerance(), set_up=1)
+            return self._free_the_range(run, result, problem, eps)
+        return self._sharpen(run, result, problem, eps)
+
+    def _free_the_range(self, run, result, problem, eps):
+        """
+        Sharpen a solution at the guide's range to solver.smoothing, free the range, go on.
+
+        The range is freed by the end conditions' stage (a residual homotopy from the
+        solution at the held range), then `_sharpen` goes on to solver.final_smoothing.
+        """
+        solver = self.spec.solver
+        result, problem, eps = self._sharpen_to(run, result, problem, eps, solver['smoothing'],
+                                                range_held=True)
+        if result.converged:
+            costates, k_final, l_t = problem.conditions.split(result.z)
+            eps_s_scale = solver['eps_s'] / solver['smoothing'] ** 2
+            problem = self._sharpening_problem(run, eps, eps_s_scale)
+            z = problem.conditions.join(costates, k_final, l_t)
+            try:
+                system = problem.system(z)
+            except integrators.IntegrationError as error:
+                result = end_conditions.start_failed(run, z, error, end_conditions.STAGE)
+            else:
+                result = run.continue_stage(end_conditions.STAGE, problem, system, z,
+                                            run.stage_end_tolerance(), set_up=1)
         return self._sharpen(run, result, problem, eps)
 
     def _sharpening_tolerance(self, run, eps):

@@ -73,14 +73,16 @@ REQUESTS = {
         'sharpen_switches')),
     'guide': Request(FREE_END, 3.2, (
         'power_limited', 'revolution_search', 'power_limited', 'power_limited_to_fuel_optimal',
-        'end_conditions', 'sharpen_switches'), ('power_limited',)),
+        'time_at_range', 'sharpen_at_range', 'end_conditions', 'sharpen_switches'),
+        ('power_limited',)),
     'path': Request(FREE_END, 2.6, (
         'power_limited', 'revolution_search', 'power_limited', 'power_limited_to_min_time',
         'revolution_search', 'flight_time', 'revolution_search', 'sharpen_switches'),
         ('power_limited', 'min_time', 'fuel_optimal')),
 }
 """At 3.2 days the power-limited optimum's rms acceleration is 0.73 T/m0 (guided: the
-power-limited search, the blend over its range, the end conditions; a solve of 8 s at a load
+power-limited search, the blend over its range, the end conditions at its range, the
+sharpening there, the range freed, the sharpening on; a solve of 8 s at a load
 of 3 on 2 cores); at 2.6 days 0.91 T/m0, above GUIDE_RATIO (the path: the power-limited
 search, the minimum-time transfer and its search, the flight time from 2.29 days, the search
 at 2.6 days; 35 s)."""
@@ -196,10 +198,11 @@ def reference(request):
 
 
 RESUMED = {'flight_time': ('flight_time',), 'revolution_search': ('flight_time',),
-           'end_conditions': ('end_conditions',), 'sharpen_switches': ('sharpen_switches',)}
+           'end_conditions': ('end_conditions',), 'sharpen_switches': ('sharpen_switches',),
+           'time_at_range': ('time_at_range',), 'sharpen_at_range': ('sharpen_at_range',)}
 """Stage stopped in -> the first stage of a resume from that point: the path in the flight
 time goes on from the point's time (also after a stop in the search at its end), the end
-conditions and the sharpening redo the correction that was running
+conditions and the sharpening (at the guide's range too) redo the correction that was running
 (`constant_thrust.ConstantThrust._resume`)."""
 
 
