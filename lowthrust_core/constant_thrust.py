@@ -37,9 +37,18 @@ from .integrators import reset
 from .power_limited import costate_scale, Geometry, PowerLimited
 
 PATH_SMOOTHING = 1e-2
-"""Smoothing eps of the continuation in the flight time (`FuelOptimal._from_fastest`): the
-coast arcs open over a wider range of flight times than at solver.smoothing, in fewer steps
-(measured in docs/validation.md, "The cheapest transfer in a given time")."""
+"""Smoothing eps at which a fixed-time, free-range and free-longitude solve moves its flight
+time and range: the continuation in the flight time (`FuelOptimal._from_fastest`) and the
+guide's end conditions (`ConstantThrust._smooth_end`). The coast arcs open over a wider range
+of flight times than at solver.smoothing, in fewer steps (measured in docs/validation.md,
+"The cheapest transfer in a given time", and docs/benchmarks.md, "The guide's end conditions
+at the path's smoothing")."""
+HELD_RANGE_STAGE = 'time_at_range'
+"""Label of the guide's end-conditions stage with the range held at the guide's: the flight
+time and the longitude move (`ConstantThrust._smooth_end`)."""
+HELD_SHARPENING_STAGE = 'sharpen_at_range'
+"""Label of the sharpening at the guide's range, down to solver.smoothing, before the range is
+freed (`ConstantThrust._free_the_range`)."""
 GUIDE_RATIO = 0.88
 """Largest rms acceleration of the power-limited optimum, over T/m0, at which it guides a
 fixed-time, free-range fuel-optimal solve (`ConstantThrust._free_end`); above it the solve
@@ -728,7 +737,7 @@ class ConstantThrust(contract.Problem):
         problem with the same end conditions is searched over revolutions
         (`revolution_search`), and this problem solved by its stages from the range it
         returns, the end conditions (the range, the longitude and the time) at
-        solver.smoothing before the switches are sharpened (`_smooth_end`): the trough of
+        PATH_SMOOTHING before the switches are sharpened (`_smooth_end`): the trough of
         the cost along the range nearest the power-limited optimum. None when a step does
         not converge (not when the solve is stopped).
 
@@ -756,17 +765,22 @@ class ConstantThrust(contract.Problem):
         path in the flight time or the search after it, the path goes on from the point's
         own flight time at its smoothing (`_follow`); stopped in the end conditions or the
         sharpening, the correction that was running is made again at the point's smoothing
-        and the sharpening goes on from there (`_sharpen`). Without it (a neighbour's
-        costates), or stopped elsewhere: `_from_neighbour`.
+        and the sharpening goes on from there (`_sharpen`; at the guide's range, held at the
+        point's K_f, `_free_the_range`). Without it (a neighbour's costates), or stopped
+        elsewhere: `_from_neighbour`.
         """
         stage = None if run.resume is None else run.resume['stage']
         eps = None if run.resume is None else run.resume['smoothing']
         if stage in ('flight_time', 'revolution_search'):  # flight_time_path.STAGE, the search
             return self._follow(run, warm, eps)
-        if stage not in (end_conditions.STAGE, 'sharpen_switches'):
+        held = stage in (HELD_RANGE_STAGE, HELD_SHARPENING_STAGE)
+        if stage not in (end_conditions.STAGE, 'sharpen_switches') and not held:
             return self._from_neighbour(run, warm)
         solver = self.spec.solver
-        problem = self._sharpening_problem(run, eps, solver['eps_s'] / solver['smoothing'] ** 2)
+        if held:  # the range held at the point's
+            run.start_at(end_conditions.revolutions(Geometry(self.spec), warm[len(COSTATES)]))
+        problem = self._sharpening_problem(run, eps, solver['eps_s'] / solver['smoothing'] ** 2,
+                                           held)
         z = problem.conditions.join(warm[problem.free], warm[len(COSTATES)],
                                     warm[len(COSTATES) + 1])
         try:
@@ -776,6 +790,9 @@ class ConstantThrust(contract.Problem):
         else:
             result = run.continue_stage(stage, problem, system, z, run.stage_end_tolerance(),
                                         set_up=1)
+        if held:
+            solution = self._free_the_range(run, result, problem, eps)
+            return dataclasses.replace(solution, spec=self.spec)
         return self._sharpen(run, result, problem, eps)
 
     def _from_neighbour(self, run, warm):
@@ -850,20 +867,8 @@ class ConstantThrust(contract.Problem):
         finished (certified when it converged).
         """
         solver = self.spec.solver
-        eps_s_scale = solver['eps_s'] / solver['smoothing'] ** 2
-        eps2 = solver['final_smoothing']
-        while result.converged and eps > eps2 * (1.0 + 1e-9):
-            eps = max(eps2, eps * SHARPENING_FACTOR)
-            if problem.spec.solver['integrator_tolerance'] != self._sharpening_tolerance(run, eps):
-                problem = self._sharpening_problem(run, eps, eps_s_scale)
-            problem.set_stage(1.0, 0.0, eps, 0.0, eps_s_scale * eps ** 2, 0.0)
-            try:
-                system = problem.system(result.z)
-            except integrators.IntegrationError as error:  # stopped, or no propagation
-                result = end_conditions.start_failed(run, result.z, error, 'sharpen_switches')
-                break
-            result = run.continue_stage('sharpen_switches', problem, system, result.z,
-                                        run.stage_end_tolerance(), set_up=1)
+        result, problem, eps = self._sharpen_to(run, result, problem, eps,
+                                                solver['final_smoothing'])
         label = run.stages[-1]['stage']
         if result.converged and run.polish:
             fine = run.problem(self.end_shooting, coarse=False)
@@ -884,9 +889,34 @@ class ConstantThrust(contract.Problem):
         costates = problem.full_costates(problem.conditions.split(result.z)[0])
         return self._finish(run, result, problem, costates, label)
 
+    def _sharpen_to(self, run, result, problem, eps, target, range_held=False):
+        """
+        Sharpen the switches from the smoothing eps down to target (`_sharpen`).
+
+        :param range_held: the range of `problem` is held fixed (`_smooth_end`): the stages
+            are labelled HELD_SHARPENING_STAGE.
+        :return: (the last result, its shooting function, the smoothing reached).
+        """
+        solver = self.spec.solver
+        eps_s_scale = solver['eps_s'] / solver['smoothing'] ** 2
+        label = HELD_SHARPENING_STAGE if range_held else 'sharpen_switches'
+        while result.converged and eps > target * (1.0 + 1e-9):
+            eps = max(target, eps * SHARPENING_FACTOR)
+            if problem.spec.solver['integrator_tolerance'] != self._sharpening_tolerance(run, eps):
+                problem = self._sharpening_problem(run, eps, eps_s_scale, range_held)
+            problem.set_stage(1.0, 0.0, eps, 0.0, eps_s_scale * eps ** 2, 0.0)
+            try:
+                system = problem.system(result.z)
+            except integrators.IntegrationError as error:  # stopped, or no propagation
+                result = end_conditions.start_failed(run, result.z, error, label)
+                break
+            result = run.continue_stage(label, problem, system, result.z,
+                                        run.stage_end_tolerance(), set_up=1)
+        return result, problem, eps
+
     def _ends_before_sharpening(self, plan):
         """
-        Tell whether the end conditions' stage runs at solver.smoothing, before the sharpening.
+        Tell whether the end conditions' stage runs before the sharpening (`_end_smoothing`).
 
         A fuel-optimal transfer whose end is not the paper's, without a force that depends on
         time or a shadow (those are brought in by `end_conditions.free_end_stage`): its
@@ -899,21 +929,73 @@ class ConstantThrust(contract.Problem):
                 and not end_conditions.clocked(self.spec)
                 and not end_conditions.shadow_smoothings(self.spec))
 
-    def _smooth_end(self, run, start):
-        """Solve the end conditions at solver.smoothing from the paper's solution, sharpen."""
+    def _end_smoothing(self):
+        """
+        Smoothing eps of the end conditions' stage before the sharpening (`_smooth_end`).
+
+        At a fixed time with the range and the longitude free (the guide's route) the stage
+        moves the flight time, as the path in the flight time does: at PATH_SMOOTHING, where
+        a coast arc's edge moves smoothly with it (at solver.smoothing the stage of the GTO
+        data at 80 days took 11 steps and rejected 12); else (a fixed range, or a fixed
+        arrival longitude) at solver.smoothing.
+        """
         solver = self.spec.solver
-        eps = solver['smoothing']
-        eps_s_scale = solver['eps_s'] / eps ** 2
-        problem = run.problem(lambda spec: self._end_at(spec, eps, eps_s_scale))
+        if self._guided() and self.spec.time_of_flight_days is not None:
+            return max(PATH_SMOOTHING, solver['smoothing'])
+        return solver['smoothing']
+
+    def _smooth_end(self, run, start):
+        """
+        Solve the end conditions at `_end_smoothing` from the paper's solution, sharpen.
+
+        Above solver.smoothing (the guide's route) the range is held at the guide's while
+        the flight time and the longitude move (HELD_RANGE_STAGE), and it is freed only
+        at solver.smoothing (`_free_the_range`): the troughs of the cost along the range
+        at PATH_SMOOTHING are not those of the sharp switches (on the GTO data at 70 days
+        the range freed at 1e-2 ends on a trough 93 g lighter, docs/benchmarks.md, "The
+        guide's end conditions at the path's smoothing").
+        """
+        solver = self.spec.solver
+        eps = self._end_smoothing()
+        eps_s_scale = solver['eps_s'] / solver['smoothing'] ** 2
+        held = eps > solver['smoothing']
+        label = HELD_RANGE_STAGE if held else end_conditions.STAGE
+        problem = self._sharpening_problem(run, eps, eps_s_scale, held)
         conditions = problem.conditions
         z0 = conditions.join(start, conditions.geometry.kf, 0.0)
         try:
             system = problem.system(z0)
         except integrators.IntegrationError as error:
-            result = end_conditions.start_failed(run, z0, error, end_conditions.STAGE)
+            result = end_conditions.start_failed(run, z0, error, label)
         else:
-            result = run.continue_stage(end_conditions.STAGE, problem, system, z0,
-                                        run.stage_end_tolerance(), set_up=1)
+            result = run.continue_stage(label, problem, system, z0, run.stage_end_tolerance(),
+                                        set_up=1)
+        if held:
+            return self._free_the_range(run, result, problem, eps)
+        return self._sharpen(run, result, problem, eps)
+
+    def _free_the_range(self, run, result, problem, eps):
+        """
+        Sharpen a solution at the guide's range to solver.smoothing, free the range, go on.
+
+        The range is freed by the end conditions' stage (a residual homotopy from the
+        solution at the held range), then `_sharpen` goes on to solver.final_smoothing.
+        """
+        solver = self.spec.solver
+        result, problem, eps = self._sharpen_to(run, result, problem, eps, solver['smoothing'],
+                                                range_held=True)
+        if result.converged:
+            costates, k_final, l_t = problem.conditions.split(result.z)
+            eps_s_scale = solver['eps_s'] / solver['smoothing'] ** 2
+            problem = self._sharpening_problem(run, eps, eps_s_scale)
+            z = problem.conditions.join(costates, k_final, l_t)
+            try:
+                system = problem.system(z)
+            except integrators.IntegrationError as error:
+                result = end_conditions.start_failed(run, z, error, end_conditions.STAGE)
+            else:
+                result = run.continue_stage(end_conditions.STAGE, problem, system, z,
+                                            run.stage_end_tolerance(), set_up=1)
         return self._sharpen(run, result, problem, eps)
 
     def _sharpening_tolerance(self, run, eps):
@@ -923,11 +1005,20 @@ class ConstantThrust(contract.Problem):
             return min(coarse, max(SHARP_TOLERANCE, self.spec.solver['integrator_tolerance']))
         return coarse
 
-    def _sharpening_problem(self, run, eps, eps_s_scale):
-        """Return the end-conditions shooting function at the smoothing eps, for corrections."""
+    def _sharpening_problem(self, run, eps, eps_s_scale, range_held=False):
+        """
+        Return the end-conditions shooting function at the smoothing eps, for corrections.
+
+        :param range_held: with the range of the spec's revolutions held fixed.
+        """
         tolerance = self._sharpening_tolerance(run, eps)
-        return run.problem(lambda spec: self._end_at(
-            spec.with_solver(integrator_tolerance=tolerance), eps, eps_s_scale))
+
+        def factory(spec):
+            if range_held:
+                spec = dataclasses.replace(spec, angular_range='fixed')
+            return self._end_at(spec.with_solver(integrator_tolerance=tolerance), eps,
+                                eps_s_scale)
+        return run.problem(factory)
 
     def _end_at(self, spec, eps, eps_s_scale):
         """Return the end-conditions shooting function of `spec` at the smoothing eps."""
@@ -951,7 +1042,8 @@ class ConstantThrust(contract.Problem):
         label, result, z = 'warm_start', None, None
         early = self._ends_before_sharpening(plan)
         if early:
-            plan = plan[:1]
+            label, (w0, w1, eps0, _, eps_s0, eps_s1) = plan[0]
+            plan = [(label, (w0, w1, eps0, self._end_smoothing() - eps0, eps_s0, eps_s1))]
         if plan is not None:
             problem = run.problem(self.shooting)
             z = warm[problem.free]
