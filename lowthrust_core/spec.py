@@ -20,7 +20,7 @@ Schema (SI, km and degrees; every unit is in the key's name):
     spacecraft: {mass_kg: 1000, thrust_n: 0.29, isp_s: 1800}   # power_w optional
     epoch_utc: 2027-03-20T12:00:00   # departure epoch, ISO 8601 UTC (required by the sky)
     third_body: {sun: false, moon: false}   # optional: the Sun's and the Moon's gravity
-    eclipses: none                # none (cylindrical | conical: refused for now, `_sky`)
+    eclipses: none                # none | conical (cylindrical: refused, `_sky`)
     solver: {}                    # optional, see SOLVER_DEFAULTS
 
 The elements are referred to the mean equator and equinox of J2000 (EME2000); the dynamics
@@ -415,13 +415,11 @@ def _sky(data, days):
     if eclipses not in ECLIPSE_MODELS:
         raise SpecError('eclipses', f'must be one of {", ".join(ECLIPSE_MODELS)}, '
                         f'got {eclipses!r}')
-    if eclipses != 'none':
-        raise SpecError('eclipses', f'{eclipses} is not available yet: with the exact penumbra '
-                        'cases C and F converge with the conical shadow and C certifies, but '
-                        'at the equinox F certifies against the hard shadow to 1e-5 only (a '
-                        'floor not explained yet); the cylindrical one stalls sharpening '
-                        '(docs/validation.md, "The Earth\'s shadow in the seed cases"); only '
-                        'none is accepted')
+    if eclipses == 'cylindrical':
+        raise SpecError('eclipses', 'cylindrical is not available: its sharpening stalls where '
+                        'an orbit grazes the shadow cylinder (docs/validation.md, "The Earth\'s '
+                        'shadow in the seed cases"); use conical (umbra and penumbra, Montenbruck '
+                        '& Gill 3.4)')
     epoch = data.get('epoch_utc')
     if epoch is None:
         if bodies or eclipses != 'none':

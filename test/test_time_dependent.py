@@ -17,8 +17,10 @@ independent inertial (hard) formula.
   fixed flight time nearby costs less (the transversality condition is the optimum).
 - A power-limited transfer through the shadow: the shadow brought in and sharpened stage by
   stage, eclipses counted, the energy cost above the one in sunlight.
+- A fuel-optimal transfer through the Earth's conical shadow at the equinox, through the
+  spec: certified with pyerfa's Sun and the hard shadow, dearer than in sunlight.
 - The new keys of the spec: epoch (ISO 8601 UTC to TDB), third_body, eclipses, refused
-  naming the field.
+  naming the field (the cylindrical shadow with its reason).
 """
 
 import math
@@ -414,17 +416,16 @@ def test_sky_keys_round_trip_and_default_off():
     assert dated.epoch_utc == '2027-06-21T12:00:00'
 
 
-@pytest.mark.parametrize('model', ['cylindrical', 'conical'])
-def test_the_shadow_is_refused_until_it_certifies(model):
-    """The shadow converges but does not certify at the equinox (docs/validation.md)."""
+def test_the_cylindrical_shadow_is_refused_with_its_reason():
+    """Its sharpening stalls where an orbit grazes the cylinder (docs/validation.md)."""
     with pytest.raises(lc.SpecError) as error:
-        lc.parse(base_dict(epoch_utc='2027-03-20T12:00:00', eclipses=model))
-    assert error.value.field == 'eclipses' and 'not available yet' in error.value.reason
+        lc.parse(base_dict(epoch_utc='2027-03-20T12:00:00', eclipses='cylindrical'))
+    assert error.value.field == 'eclipses' and 'stalls' in error.value.reason
 
 
 @pytest.mark.parametrize('keys, field', [
     ({'third_body': {'sun': True}}, 'epoch_utc'),
-    ({'eclipses': 'conical'}, 'eclipses'),
+    ({'eclipses': 'conical'}, 'epoch_utc'),
     ({'epoch_utc': '2027-13-40T12:00:00'}, 'epoch_utc'),
     ({'epoch_utc': 'tomorrow'}, 'epoch_utc'),
     ({'epoch_utc': 20270320}, 'epoch_utc'),
@@ -475,6 +476,31 @@ def test_power_limited_transfer_through_a_turning_shadow(monkeypatch):
     sunlit = lc.solve(spec)
     assert summary['energy_cost_m2_s3'] > sunlit.summary()['energy_cost_m2_s3']
     assert trajectory.clocked
+
+
+@pytest.mark.slow  # about 30 s: the sky's systems compile, the shadow is sharpened
+def test_fuel_optimal_transfer_through_the_earths_shadow_certifies():
+    """
+    Through the conical shadow at the equinox, as a user asks for it: converged, certified.
+
+    The certificate flies the control in Cartesian coordinates with pyerfa's Sun and the
+    hard conical shadow (independent of the solver's fitted Sun and smoothed factor) and
+    spends the solver's propellant; the transfer is dearer than in sunlight (a control in
+    the shadow is one in sunlight with the throttle nu delta in [0, 1]).
+    """
+    five = ['spacecraft.thrust_n=4', 'revolutions=5']  # 7 days through 5 eclipses
+    spec = lc.load(SEED_C, five + ['epoch_utc=2027-03-20T12:00:00', 'eclipses=conical'])
+    solution = lc.solve(spec)
+    assert solution.converged, solution.message
+    summary = solution.summary()
+    assert summary['max_residual'] < 1e-10
+    assert summary['eclipse_count'] >= 3 and summary['time_in_shadow_days'] > 0.1
+    cert = summary['certificate']
+    assert cert['passes'] and cert['max_element_error'] < 1e-6, cert
+    assert abs(cert['longitude_error_rad']) < 1e-6, cert
+    assert cert['final_mass_kg'] == pytest.approx(summary['final_mass_kg'], abs=1e-5)
+    sunlit = lc.solve(lc.load(SEED_C, five))
+    assert sunlit.converged and summary['final_mass_kg'] < sunlit.summary()['final_mass_kg']
 
 
 class SmoothedTurningShadow(TurningShadow):
