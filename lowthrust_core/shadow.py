@@ -23,8 +23,9 @@ Two models of Montenbruck & Gill (Satellite Orbits, 2000, section 3.4), each in 
   as eps -> 0. conical: the model's own occulted fraction (`penumbra`) at u clamped
   smoothly, over a width eps, between the contacts u_- (c = b - a) and u_+ (c = b + a)
   (`_Contacts`): inside the penumbra it is the hard factor to rounding, and the largest
-  difference, at the contacts, is about 0.65 eps^1.5 (docs/validation.md, "The Earth's
-  shadow").
+  difference, at the contacts, is about 0.62 eps^1.5 (docs/validation.md, "The Earth's
+  shadow"). Its softplus terms are written so that no exponential exceeds e^270 down to
+  `MIN_SMOOTHING`, where the Taylor integration stays finite and accurate.
 
 The smoothing eps (runtime parameter SMOOTHING) is the width of the transition in apparent
 solar radii; the continuation sharpens it (`end_conditions.shadow_smoothings`).
@@ -53,12 +54,21 @@ SMOOTHING = 'eclipse_smoothing'
 """Runtime parameter of the smoothed shadow: the width eps of the tanh in solar radii."""
 SATURATION = (1.5, 20.0)
 """The conical clamp works on w = W tanh(u/W), W = SATURATION[0] + SATURATION[1] eps, with
-|w| < W: the softplus arguments stay below (W + 1)/eps < 700 (no overflow) for eps >
-MIN_SMOOTHING; a broad eps still reaches 0 and 1 (the clamp's fraction comes within
+|w| < W. Its two softplus arguments, (w_- - w)/eps and (w - w_+)/eps (`_Contacts`), are
+negative inside the penumbra and positive only beyond a contact, below (W - |w_-+|)/eps,
+about W (1 - tanh(1/W))/eps (the contacts at |u| ~ 1): 268 at MIN_SMOOTHING, 143 at eps
+0.005, 80 at 0.01. A broad eps still reaches 0 and 1 (the clamp's fraction comes within
 exp(-(W - 1)/eps) < exp(-20) of them as |u| grows; the contacts are at |w| < 1), and the
 levels EDGE_LEVEL eps outside the contacts lie inside (-W, W) at every eps."""
-MIN_SMOOTHING = 5e-3
-"""Smallest eclipse smoothing of the conical clamp (`SATURATION`)."""
+MIN_SMOOTHING = 2.5e-3
+"""
+Smallest eclipse smoothing of the conical clamp: its largest softplus argument (268,
+`SATURATION`) stays below the 326 that the former form, softplus((w - w_-)/eps) -
+softplus((w - w_+)/eps) with arguments up to (W + |w_-|)/eps, reached at eps 0.0078, the
+smallest at which it still propagated case C: at 0.005 (497) the Taylor coefficients of
+its exp overflowed and the variational propagations went wrong or NaN; at 0.0025 (972) nu
+itself overflowed (docs/validation.md, "The Earth's shadow").
+"""
 CONTACT_MARGIN = 1e-10
 """Fraction of the penumbra by which the clamped u stays inside the contacts: there the overlap
 formula's sqrt(1 - cos^2 alpha) is singular, and cos alpha carries rounding of about 1e-13."""
@@ -145,7 +155,16 @@ class _Cone:
 
 
 class _Contacts:
-    """u saturated to w, the contacts w_-+ in it, and u clamped smoothly between them."""
+    """
+    u saturated to w, the contacts w_-+ in it, and u clamped smoothly between them.
+
+    The clamped w is w_- + span f, span = w_+ - w_-, with the fraction
+    f = eps (softplus((w - w_-)/eps) - softplus((w - w_+)/eps))/span, written with
+    softplus(x) = x + softplus(-x) as ((w - w_-) + eps (softplus((w_- - w)/eps)
+    - softplus((w - w_+)/eps)))/span: the same function, whose exponentials are below 1
+    inside the penumbra and grow only beyond a contact (`SATURATION`), so that their Taylor
+    coefficients stay finite down to MIN_SMOOTHING.
+    """
 
     def __init__(self, cone, smoothing):
         self.width = width = SATURATION[0] + SATURATION[1] * smoothing
@@ -153,8 +172,9 @@ class _Contacts:
         self.upper = width * hy.tanh(cone.argument_at(cone.b + cone.a) / width)
         self.lower = width * hy.tanh(cone.argument_at(cone.b - cone.a) / width)
         span = self.upper - self.lower
-        fraction = smoothing / span * (_softplus((self.w - self.lower) / smoothing)
-                                       - _softplus((self.w - self.upper) / smoothing))
+        inner = (self.w - self.lower) / smoothing
+        fraction = (self.w - self.lower + smoothing * (_softplus(-inner) - _softplus(
+            (self.w - self.upper) / smoothing))) / span
         fraction = CONTACT_MARGIN + (1.0 - 2.0 * CONTACT_MARGIN) * fraction
         self.clamped = self.unsaturated(self.lower + span * fraction)
 
@@ -164,7 +184,7 @@ class _Contacts:
 
 
 def _softplus(x):
-    """log(1 + e^x) (heyoka); its arguments stay below 700 (`SATURATION`)."""
+    """log(1 + e^x) (heyoka); its arguments stay below 270 (`SATURATION`)."""
     return hy.log(1.0 + hy.exp(x))
 
 

@@ -7,7 +7,8 @@ smoothed conical shadow against the hard conical one as its smoothing goes to th
 (largest difference, eclipse entry and exit times at nu = 1/2 and at the penumbra's levels
 0.1 and 0.9), its symbolic derivatives against central differences, the smoothed
 cylindrical one against the hard cylinder, the thrust factor classes (heyoka's Sun) against
-their certificate form (pyerfa's Sun), and the steps that end before each edge.
+their certificate form (pyerfa's Sun), the steps that end before each edge, and the Taylor
+quadrature of nu through an eclipse at the final and the smallest smoothing.
 """
 
 from types import SimpleNamespace
@@ -124,7 +125,7 @@ def test_the_conical_derivatives_against_central_differences(orbit):
     picks = picks + [picks[0] - 3, picks[-1] + 3]  # just outside the contacts
     rv, sv = hy.make_vars('rx', 'ry', 'rz'), hy.make_vars('sx', 'sy', 'sz')
     variables = list(rv) + list(sv)
-    for smoothing in (FINAL, 0.62):
+    for smoothing in (shadow.MIN_SMOOTHING, FINAL, 0.62):
         nu = shadow.smoothed_factor('conical', list(rv), list(sv), EARTH_RADIUS, SUN_RADIUS,
                                     smoothing)
         function = hy.cfunc([nu] + [hy.diff(nu, v) for v in variables], variables)
@@ -241,3 +242,43 @@ def test_a_step_ends_before_the_edge_of_the_shadow(model, smoothing):
     assert np.abs(loose - reference).max() < 1e-7
     assert np.abs(tight - reference).max() < 1e-10
     assert np.abs(blind - reference).max() > 1e-5
+
+
+@pytest.mark.parametrize('smoothing', [FINAL, shadow.MIN_SMOOTHING])
+def test_one_revolution_through_the_shadow_integrates_the_factor(smoothing):
+    """
+    The Taylor quadrature of nu through an eclipse is its Gauss-Legendre quadrature.
+
+    A circular orbit of 1 DU (the Sun fixed on the x axis, 1 au away) flown for one
+    revolution with w' = nu, the steps ended at `shadow.edge_levels`, tolerance 1e-14:
+    w(2 pi) against 16-point Gauss-Legendre over 20000 panels of the same nu along
+    (cos t, sin t) (40000 panels change it by 4e-14), both finite. Measured: 3.1e-13 at eps
+    0.01, 4.9e-14 at 0.0025. Before the softplus was written with its exponentials small
+    inside the penumbra (`shadow._Contacts`) the clamp's exp overflowed at small eps: at
+    0.0025 nu itself was NaN and the propagation stopped at its first step.
+    """
+    position, velocity = hy.make_vars('x', 'y', 'z'), hy.make_vars('vx', 'vy', 'vz')
+    w = hy.make_vars('w')
+    sun = [hy.expression(v) for v in (149597870.7 * KM_DU, 0.0, 0.0)]
+    geometry = (sun, EARTH_RADIUS, SUN_RADIUS, hy.par[0])
+    nu = shadow.smoothed_factor('conical', list(position), *geometry)
+    gravity = sum(c * c for c in position) ** 1.5
+    system = ([(a, b) for a, b in zip(position, velocity)]
+              + [(b, -a / gravity) for a, b in zip(position, velocity)] + [(w, nu)])
+    events = [hy.t_event(level, callback=integrators.ContinueStep())
+              for level in shadow.edge_levels('conical', list(position), *geometry)]
+    ta = hy.taylor_adaptive(system, [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0], tol=1e-14,
+                            pars=[smoothing], t_events=events)
+    assert ta.propagate_until(2.0 * np.pi)[0] == hy.taylor_outcome.time_limit
+    nodes, weights = np.polynomial.legendre.leggauss(16)
+    bounds = np.linspace(0.0, 2.0 * np.pi, 20001)
+    middle, half = (bounds[1:] + bounds[:-1]) / 2.0, (bounds[1:] - bounds[:-1]) / 2.0
+    t = (middle[:, None] + half[:, None] * nodes).ravel()
+    factor = hy.cfunc([nu], list(position))
+    values = factor(np.vstack([np.cos(t), np.sin(t), np.zeros_like(t)]),
+                    pars=np.full((1, t.size), smoothing))[0]
+    reference = np.sum(values.reshape(middle.size, nodes.size) * weights * half[:, None])
+    print(f'eps {smoothing}: w(2 pi) {ta.state[6]:.15f}, Gauss-Legendre {reference:.15f}, '
+          f'{ta.state[6] - reference:.1e}')
+    assert np.isfinite(reference) and 5.9 < reference < 6.0, 'an eclipse of about 1/20 rev'
+    assert abs(ta.state[6] - reference) < 1e-12

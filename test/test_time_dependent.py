@@ -434,7 +434,7 @@ def test_the_shadow_is_refused_until_it_certifies(model):
     ({'third_body': {'jupiter': True}}, 'third_body.jupiter'),
     ({'eclipses': 'penumbral'}, 'eclipses'),
     ({'solver': {'eclipse_smoothing': 0.0}}, 'solver.eclipse_smoothing'),
-    ({'solver': {'eclipse_smoothing': 0.004}}, 'solver.eclipse_smoothing'),  # MIN_SMOOTHING
+    ({'solver': {'eclipse_smoothing': 0.002}}, 'solver.eclipse_smoothing'),  # MIN_SMOOTHING
     ({'solver': {'eclipse_smoothing': 20.0}}, 'solver.eclipse_smoothing'),
 ])
 def test_invalid_sky_keys_name_the_field(keys, field):
