@@ -75,7 +75,7 @@ SOLVER_DEFAULTS = {
     'final_smoothing': 1e-9,
     'eps_s': 1e-10,
     'homotopy': 'hamiltonian',
-    'eclipse_smoothing': 0.01,
+    'eclipse_smoothing': 0.005,
 }
 """Numerical settings (dimensionless, canonical units; time_budget_s in wall-clock seconds)."""
 

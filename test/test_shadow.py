@@ -87,9 +87,9 @@ def test_smoothed_conical_converges_to_the_hard_conical(orbit):
     """
     The smoothed conical factor is the hard one inside the penumbra and tends to it as eps^1.5.
 
-    Only the clamp at the contacts differs from the model, by about 0.65 eps^1.5 at most
-    (measured 4.1e-3, 1.6e-3 and 6.2e-4 at eps 0.04, 0.02 and 0.01); between nu = 0.1 and
-    0.9 the two agree to 7.5e-11 (the hard formula's acos near 1), the entry and exit times
+    Only the clamp at the contacts differs from the model, by about 0.62 eps^1.5 at most
+    (measured 1.6e-3, 6.2e-4 and 2.2e-4 at eps 0.02, 0.01 and 0.005); between nu = 0.1 and
+    0.9 the two agree to 7.6e-11 (the hard formula's acos near 1), the entry and exit times
     (nu = 0.5, 0.1, 0.9) to 1e-8 s.
     """
     x, K, r, sun = orbit
@@ -227,10 +227,10 @@ def test_a_step_ends_before_the_edge_of_the_shadow(model, smoothing):
 
     Far from the edge nu is 1 or 0 to double precision, its Taylor coefficients vanish and
     heyoka's steps, sized by the orbit, jump the edge: at 1e-14 the flight through three
-    eclipses misses the reference by 0.44 (conical, FINAL), 0.11 (conical, eps 0.1) and
+    eclipses misses the reference by 0.080 (conical, FINAL), 0.34 (conical, eps 0.1) and
     0.093 (the cylinder's tanh at 0.62). With the steps ended at the levels of
     `shadow.edge_levels` the propagations at 1e-10 and 1e-14 agree with a reference of steps
-    below 14 s to 2e-10 (conical; the tanh 3e-8) and 1.1e-12.
+    below 14 s to 2.4e-10 (conical; the tanh 3.1e-8) and 1.1e-12.
     """
     reference = _thrust_through_the_shadow(model, 1e-15, smoothing, False, max_delta_t=1e-3)
     loose = _thrust_through_the_shadow(model, 1e-10, smoothing, True)
@@ -252,10 +252,10 @@ def test_one_revolution_through_the_shadow_integrates_the_factor(smoothing):
     A circular orbit of 1 DU (the Sun fixed on the x axis, 1 au away) flown for one
     revolution with w' = nu, the steps ended at `shadow.edge_levels`, tolerance 1e-14:
     w(2 pi) against 16-point Gauss-Legendre over 20000 panels of the same nu along
-    (cos t, sin t) (40000 panels change it by 4e-14), both finite. Measured: 3.1e-13 at eps
-    0.01, 4.9e-14 at 0.0025. Before the softplus was written with its exponentials small
-    inside the penumbra (`shadow._Contacts`) the clamp's exp overflowed at small eps: at
-    0.0025 nu itself was NaN and the propagation stopped at its first step.
+    (cos t, sin t) (40000 panels change it by 4e-14), both finite. Measured: 4.4e-13 at eps
+    0.005 (3.1e-13 at 0.01), 4.9e-14 at 0.0025. Before the softplus was written with its
+    exponentials small inside the penumbra (`shadow._Contacts`) the clamp's exp overflowed at
+    small eps: at 0.0025 nu itself was NaN and the propagation stopped at its first step.
     """
     position, velocity = hy.make_vars('x', 'y', 'z'), hy.make_vars('vx', 'vy', 'vz')
     w = hy.make_vars('w')
