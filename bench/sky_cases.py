@@ -1,5 +1,5 @@
 """
-The acceptance cases of the real sky (issue 19), solved by the CLI one process each.
+The seed cases C and F under the real sky (Sun, Moon, shadow), solved by the CLI one process each.
 
     .venv/bin/python bench/sky_cases.py [--cases C F] [--epochs 2027-03-20T12:00:00 ...]
         [--skies bodies shadow both] [--log FILE]
@@ -52,12 +52,12 @@ def solve(path, overrides):
 
 
 def number(value, form):
-    """The value formatted, or '-' when absent."""
+    """Format the value, or give - when absent."""
     return '-' if value is None else format(value, form)
 
 
 def row(name, epoch, sky, summary, wall, loads):
-    """One line of the table."""
+    """Return one line of the table."""
     certificate = summary.get('certificate') or {}
     return ' | '.join([
         name, epoch or '-', sky, str(summary.get('status')),

@@ -39,7 +39,7 @@ import erfa
 import numpy as np
 import yaml
 
-from . import elements, epochs, forces, problems, shadow, third_body
+from . import elements, ephemeris, epochs, forces, problems, shadow, third_body
 from .limits import MAX_REVOLUTIONS, MIN_REVOLUTIONS
 from .units import CanonicalUnits, G0_M_S2
 
@@ -417,10 +417,9 @@ def _sky(data, days):
                         f'got {eclipses!r}')
     if eclipses != 'none':
         raise SpecError('eclipses', f'{eclipses} is not available yet: with the exact penumbra '
-                        'cases C and F converge with the conical shadow, but at the equinox '
-                        'they certify against the hard shadow to 1e-5 only (the dynamics Sun '
-                        'and the certificate Sun differ by 3.6e-6 rad); the cylindrical one '
-                        'stalls sharpening '
+                        'cases C and F converge with the conical shadow and C certifies, but '
+                        'at the equinox F certifies against the hard shadow to 1e-5 only (a '
+                        'floor not explained yet); the cylindrical one stalls sharpening '
                         '(docs/validation.md, "The Earth\'s shadow in the seed cases"); only '
                         'none is accepted')
     epoch = data.get('epoch_utc')
@@ -429,6 +428,10 @@ def _sky(data, days):
             raise SpecError('epoch_utc', 'is required with third_body or eclipses (the Sun '
                             'and the Moon move: the forces depend on the date)')
         return None, bodies, eclipses
+    if days is not None and days > ephemeris.FIT_DAYS and ('sun' in bodies or eclipses != 'none'):
+        raise SpecError('time_of_flight_days', f'must be at most {ephemeris.FIT_DAYS:g} days with '
+                        f'the Sun or the shadow, got {days:g}: the Sun of the dynamics is fitted '
+                        'over that window from the epoch and drifts past it (docs/method.md)')
     return _epoch(epoch, days), bodies, eclipses
 
 
