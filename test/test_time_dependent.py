@@ -435,7 +435,7 @@ def test_the_cylindrical_shadow_is_refused_with_its_reason():
     ({'third_body': {'jupiter': True}}, 'third_body.jupiter'),
     ({'eclipses': 'penumbral'}, 'eclipses'),
     ({'solver': {'eclipse_smoothing': 0.0}}, 'solver.eclipse_smoothing'),
-    ({'solver': {'eclipse_smoothing': 0.004}}, 'solver.eclipse_smoothing'),  # MIN_SMOOTHING
+    ({'solver': {'eclipse_smoothing': 0.002}}, 'solver.eclipse_smoothing'),  # MIN_SMOOTHING
     ({'solver': {'eclipse_smoothing': 20.0}}, 'solver.eclipse_smoothing'),
     ({'epoch_utc': '2027-03-20T12:00:00', 'third_body': {'sun': True},
       'time_of_flight_days': 401.0}, 'time_of_flight_days'),  # past ephemeris.FIT_DAYS
