@@ -127,8 +127,8 @@ def _transfer_parameters():
                       'required by third_body and eclipses (frame EME2000, dynamics in TDB)'),
         ParameterSpec('third_body.sun', bool, "the Sun's gravity (third body), default false"),
         ParameterSpec('third_body.moon', bool, "the Moon's gravity (third body), default false"),
-        ParameterSpec('eclipses', str, "the Earth's shadow cuts the thrust: none (cylindrical "
-                      'and conical are refused for now)', core_spec.ECLIPSE_MODELS),
+        ParameterSpec('eclipses', str, "the Earth's shadow cuts the thrust: none or conical "
+                      '(cylindrical is refused: its sharpening stalls)', core_spec.ECLIPSE_MODELS),
     ]
     for orbit, with_longitude in (('initial_orbit', True), ('target_orbit', False)):
         which = 'departure' if with_longitude else 'target'
