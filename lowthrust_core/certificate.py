@@ -4,7 +4,8 @@ Independent check of a solution: fly its control history in Cartesian coordinate
 The solver integrates equinoctial elements in the auxiliary longitude K with a Taylor method.
 A certificate takes only the control the solver produced, as a history in time of the thrust
 (acceleration, or force with a mass to integrate) in the radial / transverse / normal frame,
-interpolates it with a quintic spline per stretch of smooth control (a thrust arc, cut where
+interpolates it with a quintic spline per stretch of smooth control (a thrust arc, or the
+power-limited transfer, cut where
 it crosses the penumbra of the Earth's shadow), and integrates the two-body motion
 
     dr/dt = v,    dv/dt = -mu r / |r|^3 + g_p(r) + R(r, v)^T a_rtn(t)
@@ -45,6 +46,17 @@ ELEMENT_NAMES = ('p', 'ex', 'ey', 'ix', 'iy')
 PASS_TOLERANCE = 1e-6
 """Largest terminal element error [canonical: DU for p] of a certificate that passes: the
 verdict of `Certificate.passes()` and of the summary's `certificate_passes`."""
+PENUMBRA_FLATNESS = 1e-12
+"""A shadow factor within this of 0 or 1 at an integrator step is outside the penumbra (at
+the steps that end at the edge levels it is within 1e-13 of them: `shadow.EDGE_LEVEL`)."""
+PENUMBRA_SAMPLES = 20
+"""Fewest control samples of a thrust direction's piece in a penumbra (`stretch_samples`;
+constant thrust, `ConstantThrustTrajectory.control_history`): case F at the equinox
+certifies to 3.5e-8, 2.6e-8, 2.0e-8 and 2.1e-8 with 6, 10, 20 and 50 to 400 of them
+(docs/validation.md, "The Earth's shadow in the seed cases")."""
+MIN_STRETCH = 1e-9
+"""Shortest piece of a thrust arc [rad of K] the certificate's control is cut into: a cut at a
+penumbra's bound nearer an arc's end is dropped (the spline's knots stay distinct)."""
 
 
 @dataclass(frozen=True)
@@ -139,6 +151,58 @@ def control_from_thrust_arcs(arcs, duration_s, exhaust_velocity_m_s, initial_mas
     """Build a ControlHistory of thrust-force arcs [N] whose mass is integrated (c in m/s)."""
     return ControlHistory(tuple(arcs), float(duration_s), float(exhaust_velocity_m_s),
                           float(initial_mass_kg))
+
+
+def penumbra_passages(k_grid, nu):
+    """
+    List the passages through a penumbra [(K_in, K_out)] [rad] from nu at integrator steps.
+
+    The steps of an extremal with a shadow end at the levels just outside each contact of the
+    smoothed factor (`integrators.edge_events`), where nu is 0 or 1 to 1e-13: a passage runs
+    from the last step before nu leaves 0 or 1 to the first step after it is back at 0 or 1
+    (PENUMBRA_FLATNESS).
+
+    :param k_grid: K at the integrator's steps [rad], increasing.
+    :param nu: the shadow factor at those steps.
+    """
+    nu = np.asarray(nu, dtype=float)
+    inside = np.flatnonzero((nu > PENUMBRA_FLATNESS) & (nu < 1.0 - PENUMBRA_FLATNESS))
+    runs = np.split(inside, np.flatnonzero(np.diff(inside) > 1) + 1) if len(inside) else []
+    last = len(k_grid) - 1
+    return [(float(k_grid[max(run[0] - 1, 0)]), float(k_grid[min(run[-1] + 1, last)]))
+            for run in runs]
+
+
+def smooth_stretches(arcs, penumbrae):
+    """
+    Cut thrust arcs at the penumbrae's bounds: [(K_start, K_end, in a penumbra)] [rad].
+
+    Across a penumbra the costates, and so the thrust direction, turn within minutes (with
+    the hard shadow they jump at its edge), and a power-limited acceleration falls with nu:
+    one spline over the whole arc cannot follow (docs/validation.md, "F's floor"). Cuts
+    closer than MIN_STRETCH to an end are dropped.
+
+    :param arcs: the thrust arcs [(K_start, K_end)] (power-limited: the whole transfer).
+    :param penumbrae: the passages of `penumbra_passages`.
+    """
+    cuts = sorted(k for passage in penumbrae for k in passage)
+    stretches = []
+    for k_start, k_end in arcs:
+        bounds = [k_start]
+        for k in cuts:
+            if bounds[-1] + MIN_STRETCH < k < k_end - MIN_STRETCH:
+                bounds.append(k)
+        bounds.append(k_end)
+        stretches.extend((a, b, any(k_in <= 0.5 * (a + b) <= k_out for k_in, k_out in penumbrae))
+                         for a, b in zip(bounds[:-1], bounds[1:]))
+    return stretches
+
+
+def stretch_samples(k_start, k_end, penumbra, samples_per_revolution,
+                    penumbra_samples=PENUMBRA_SAMPLES):
+    """Return the intervals of K to sample a stretch with: at least penumbra_samples in one."""
+    return max(penumbra_samples if penumbra else SPLINE_DEGREE + 1,
+               int(math.ceil(samples_per_revolution * (k_end - k_start) / (2 * math.pi))))
 
 
 def _rtn_to_inertial(r, v, a_rtn):

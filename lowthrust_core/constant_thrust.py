@@ -72,16 +72,6 @@ converges with 2 (16 s); docs/validation.md, "The cheapest transfer in a given t
 (where the correction to 1e-6 at 1e-10 is measured too: hence SHARP_SMOOTHING 1e-5)."""
 S_LIMIT = 1e15
 """Upper bound of the regularised variable s: the event K(s) = Kf always comes first."""
-PENUMBRA_FLATNESS = 1e-12
-"""A shadow factor within this of 0 or 1 at an integrator step is outside the penumbra (at
-the steps that end at the edge levels it is within 1e-13 of them: `shadow.EDGE_LEVEL`)."""
-PENUMBRA_SAMPLES = 20
-"""Fewest control samples of a thrust arc's piece in a penumbra (`control_history`): case F at
-the equinox certifies to 3.5e-8, 2.6e-8, 2.0e-8 and 2.1e-8 with 6, 10, 20 and 50 to 400 of
-them (docs/validation.md, "The Earth's shadow in the seed cases")."""
-MIN_STRETCH = 1e-9
-"""Shortest piece of a thrust arc [rad of K] the certificate's control is cut into: a cut at a
-penumbra's bound nearer an arc's end is dropped (the spline's knots stay distinct)."""
 LM_INDEX = 6
 """Index of l_m among the seven costates (lambda, l_m)."""
 COSTATES = integrators.COSTATES + ('l_m',)
@@ -476,41 +466,14 @@ class ConstantThrustTrajectory(contract.Extremal):
         The integrator's steps end at the levels just outside each contact of the smoothed
         shadow (`integrators.edge_events`), where nu is 0 or 1 to 1e-13: a passage runs from
         the last step before nu leaves 0 or 1 to the first step after it is back at 0 or 1
-        (PENUMBRA_FLATNESS). [] without a shadow.
+        (`certificate.penumbra_passages`). [] without a shadow.
         """
         if not self.shadowed:
             return []
         dense, _ = self._propagate()
         grid, k_grid = self._step_grid()
-        nu = self._evaluate_outputs(dense(grid), k_grid)[5]
-        inside = np.flatnonzero((nu > PENUMBRA_FLATNESS) & (nu < 1.0 - PENUMBRA_FLATNESS))
-        runs = np.split(inside, np.flatnonzero(np.diff(inside) > 1) + 1) if len(inside) else []
-        last = len(k_grid) - 1
-        return [(float(k_grid[max(run[0] - 1, 0)]), float(k_grid[min(run[-1] + 1, last)]))
-                for run in runs]
-
-    def _smooth_stretches(self):
-        """
-        Cut the thrust arcs at the penumbrae's bounds: [(K_start, K_end, in a penumbra)].
-
-        Across a penumbra the costates, and so the direction A/|A|, turn within minutes (with
-        the hard shadow they jump at its edge), which one spline over the whole arc cannot
-        follow (docs/validation.md, "The Earth's shadow in the seed cases"). Cuts closer than
-        MIN_STRETCH to an end are dropped.
-        """
-        penumbrae = self.penumbrae()
-        cuts = sorted(k for passage in penumbrae for k in passage)
-        stretches = []
-        for k_start, k_end in self.thrust_arcs():
-            bounds = [k_start]
-            for k in cuts:
-                if bounds[-1] + MIN_STRETCH < k < k_end - MIN_STRETCH:
-                    bounds.append(k)
-            bounds.append(k_end)
-            stretches.extend((a, b, any(k_in <= 0.5 * (a + b) <= k_out
-                                        for k_in, k_out in penumbrae))
-                             for a, b in zip(bounds[:-1], bounds[1:]))
-        return stretches
+        return certificate.penumbra_passages(k_grid,
+                                             self._evaluate_outputs(dense(grid), k_grid)[5])
 
     def control_history(self, samples_per_revolution):
         """
@@ -520,15 +483,14 @@ class ConstantThrustTrajectory(contract.Extremal):
         function (`thrust_arcs`), off elsewhere, whatever the smoothing of the solver. The
         direction is A/|A| of the extremal, the force the full thrust; the mass is left to
         the re-propagation. With a shadow, each thrust arc is cut at the bounds of the
-        penumbrae it crosses (`_smooth_stretches`), each piece a spline of its own, one in a
-        penumbra of at least PENUMBRA_SAMPLES samples.
+        penumbrae it crosses (`certificate.smooth_stretches`), each piece a spline of its own,
+        one in a penumbra of at least `certificate.PENUMBRA_SAMPLES` samples.
         """
         craft = self.spec.spacecraft
         arcs = []
-        for k_start, k_end, penumbra in self._smooth_stretches():
-            count = max(PENUMBRA_SAMPLES if penumbra else certificate.SPLINE_DEGREE + 1,
-                        int(math.ceil(samples_per_revolution * (k_end - k_start)
-                                      / (2 * math.pi))))
+        for k_start, k_end, penumbra in certificate.smooth_stretches(self.thrust_arcs(),
+                                                                     self.penumbrae()):
+            count = certificate.stretch_samples(k_start, k_end, penumbra, samples_per_revolution)
             history = self.profile_at(np.linspace(k_start, k_end, count + 1))
             if 'shadow' in history.columns:  # the direction where the shadow cuts the thrust
                 states, k = self._states_at(history.k_rad)

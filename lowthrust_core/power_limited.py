@@ -17,6 +17,12 @@ from .integrators import check_outcome, reset
 
 STEPS_PER_REVOLUTION_LIMIT = 2000
 """Integrator step budget per revolution; a propagation needing more is a failure."""
+PENUMBRA_SAMPLES = 400
+"""Fewest samples of the acceleration in a penumbra for the certificate (`control_history`):
+nu itself is splined there (constant thrust splines only the direction), and case A at the
+equinox certifies to 1.2e-5, 7.4e-7, 2.3e-7, 1.1e-8, 5.4e-9 and 5.3e-9 with 20, 50, 100,
+200, 400 and 800 of them (docs/validation.md, "The power-limited transfer through the
+shadow")."""
 
 
 def costate_scale(spec):
@@ -274,12 +280,16 @@ class PowerLimitedTrajectory(contract.Extremal):
         self.time_costate = l_t
         self._peak = None
 
+    def _departure(self):
+        """Return the extremal's integrator, reset to the departure."""
+        state0 = self.compiled.layout.initial_state(
+            initial_values(self.geometry, self.costates, t=0.0, J1=0.0, l_t=self.time_costate))
+        return reset(self.compiled.integrator, state0, self.geometry.k0, self.pars)
+
     def states(self, k):
         """Integrate the extremal to the longitudes k: rows x, lambda, t [TU], J1 [DU^2/TU^3]."""
         g = self.geometry
-        state0 = self.compiled.layout.initial_state(
-            initial_values(g, self.costates, t=0.0, J1=0.0, l_t=self.time_costate))
-        ta = reset(self.compiled.integrator, state0, g.k0, self.pars)
+        ta = self._departure()
         k = np.asarray(k, dtype=float)
         if k[0] != g.k0:  # propagate_grid starts at the integrator's current longitude
             check_outcome(ta.propagate_until(k[0], max_steps=g.max_steps),
@@ -352,14 +362,47 @@ class PowerLimitedTrajectory(contract.Extremal):
         """None: power-limited extremals are integrated in K."""
         return None
 
-    def control_history(self, samples_per_revolution):
-        """Return the acceleration history [m/s^2, RTN] uniform in K, flown to the end."""
+    def penumbrae(self):
+        """
+        List the passages through the shadow's penumbra [(K_in, K_out)] [rad]: 0 < nu < 1.
+
+        Found on the integrator's steps (`certificate.penumbra_passages`); [] without a
+        shadow.
+        """
+        if 'shadow' not in self.compiled.functions:
+            return []
         g = self.geometry
-        revolutions = (g.kf - g.k0) / (2.0 * math.pi)
-        count = max(certificate.SPLINE_DEGREE + 1,
-                    int(math.ceil(samples_per_revolution * revolutions)) + 1)
-        history = self.profile_at(np.linspace(g.k0, g.kf, count))
-        return certificate.control_from_acceleration(history.time_s, history.accel_rtn_m_s2)
+        outcome = self._departure().propagate_until(g.kf, max_steps=g.max_steps, c_output=True)
+        check_outcome(outcome, 'power-limited extremal')
+        dense = outcome[4]
+        k_grid = np.append(dense.times[:-1], g.kf)
+        return certificate.penumbra_passages(k_grid, self.shadow(k_grid, dense(k_grid)))
+
+    def control_history(self, samples_per_revolution):
+        """
+        Return the acceleration history [m/s^2, RTN] uniform in K, flown to the end.
+
+        Without a shadow one spline over the transfer. With one the acceleration (nu times
+        that of the full power) falls to zero across each penumbra within minutes: the
+        transfer is cut at the penumbrae's bounds (`certificate.smooth_stretches`), each piece
+        a spline of its own, one in a penumbra of at least PENUMBRA_SAMPLES samples.
+        """
+        g = self.geometry
+        penumbrae = self.penumbrae()
+        if not penumbrae:
+            revolutions = (g.kf - g.k0) / (2.0 * math.pi)
+            count = max(certificate.SPLINE_DEGREE + 1,
+                        int(math.ceil(samples_per_revolution * revolutions)) + 1)
+            history = self.profile_at(np.linspace(g.k0, g.kf, count))
+            return certificate.control_from_acceleration(history.time_s,
+                                                         history.accel_rtn_m_s2)
+        arcs = []
+        for k_start, k_end, penumbra in certificate.smooth_stretches([(g.k0, g.kf)], penumbrae):
+            count = certificate.stretch_samples(k_start, k_end, penumbra, samples_per_revolution,
+                                                PENUMBRA_SAMPLES)
+            history = self.profile_at(np.linspace(k_start, k_end, count + 1))
+            arcs.append(certificate.ControlArc(history.time_s, history.accel_rtn_m_s2))
+        return certificate.ControlHistory(tuple(arcs), float(arcs[-1].time_s[-1]))
 
 
 class PowerLimited(contract.Problem):

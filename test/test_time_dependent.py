@@ -19,6 +19,8 @@ independent inertial (hard) formula.
   stage, eclipses counted, the energy cost above the one in sunlight.
 - A fuel-optimal transfer through the Earth's conical shadow at the equinox, through the
   spec: certified with pyerfa's Sun and the hard shadow, dearer than in sunlight.
+- A power-limited extremal through the conical shadow: its acceleration history, cut at the
+  penumbrae, flown in Cartesian coordinates retraces the extremal to its end.
 - The new keys of the spec: epoch (ISO 8601 UTC to TDB), third_body, eclipses, refused
   naming the field (the cylindrical shadow with its reason).
 """
@@ -30,7 +32,7 @@ import lowthrust_core as lc
 from lowthrust_core import certificate, dynamics, elements, forces, integrators, problems, shadow
 from lowthrust_core import spec as spec_module
 from lowthrust_core.constant_thrust import ConstantThrustEnd, ConstantThrustTrajectory, final_path
-from lowthrust_core.power_limited import costate_scale, PowerLimitedEnd
+from lowthrust_core.power_limited import costate_scale, PowerLimitedEnd, PowerLimitedTrajectory
 import numpy as np
 from numpy.testing import assert_allclose
 import pytest
@@ -501,6 +503,33 @@ def test_fuel_optimal_transfer_through_the_earths_shadow_certifies():
     assert cert['final_mass_kg'] == pytest.approx(summary['final_mass_kg'], abs=1e-5)
     sunlit = lc.solve(lc.load(SEED_C, five))
     assert sunlit.converged and summary['final_mass_kg'] < sunlit.summary()['final_mass_kg']
+
+
+@pytest.mark.slow  # compiles the clocked power-limited extremal with the conical shadow (8 s)
+def test_the_power_limited_control_through_the_shadow_retraces_the_extremal():
+    """
+    A power-limited extremal through 3 eclipses at the equinox, flown from its control alone.
+
+    Its acceleration is nu times that of the full power (the smoothed factor of the solver):
+    across a penumbra it falls to zero within minutes, and the history is cut at the
+    penumbrae (`PowerLimitedTrajectory.penumbrae`), flown in Cartesian coordinates with no
+    force but the Earth's, it reaches the extremal's own end. One spline over the transfer
+    missed it by 1.6e-4 (elements) and 2.2e-4 rad, the cut control by 5e-12 and 4e-11 rad
+    (docs/validation.md, "The power-limited transfer through the shadow").
+    """
+    spec = spec_of(SEED_A, revolutions=3, epoch_utc='2027-03-20T12:00:00', eclipses='conical')
+    trajectory = PowerLimitedTrajectory(spec, LAMBDA0, costate_scale(spec), None, 0.0)
+    assert len(trajectory.penumbrae()) == 6  # an eclipse a revolution: in and out
+    control = trajectory.control_history(certificate.SAMPLES_PER_REVOLUTION)
+    assert len(control.arcs) == 13
+    g = trajectory.geometry
+    end = trajectory.sample([g.kf])
+    initial = np.concatenate([g.x0[:5], [g.k0]])
+    cert = certificate.certify_control(control, spec.units, initial, end['mee_lk'][0, :5],
+                                       g.kf + end['mee_lk'][0, 5],
+                                       perturbations=certificate.spec_perturbations(spec))
+    assert cert.max_element_error < 1e-10
+    assert abs(cert.longitude_error_rad) < 1e-9
 
 
 class SmoothedTurningShadow(TurningShadow):
