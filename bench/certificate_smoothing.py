@@ -53,10 +53,10 @@ CASES = {
 }
 
 
-def solve(path, overrides, eps):
-    """Solve one case by the CLI at final smoothing eps; the summary, the wall time, loads."""
+def solve(path, overrides):
+    """Solve one case by the CLI; the summary, the wall time [s], the loads before and after."""
     command = [sys.executable, '-m', 'lowthrust_core', 'solve', path, '--json']
-    for item in overrides + [f'solver.final_smoothing={eps}']:
+    for item in overrides:
         command += ['--set', item]
     load = os.getloadavg()[0]
     started = time.perf_counter()
@@ -97,7 +97,7 @@ def main():
     for name in args.cases:
         path, overrides = CASES[name]
         for eps in args.eps:
-            summary, wall, *loads = solve(path, overrides, eps)
+            summary, wall, *loads = solve(path, overrides + [f'solver.final_smoothing={eps}'])
             print(row(name, eps, summary, wall, loads), flush=True)
             if args.log:
                 with open(args.log, 'a', encoding='utf-8') as log:

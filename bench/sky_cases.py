@@ -16,10 +16,8 @@ shadow in the seed cases".
 
 import argparse
 import json
-import os
-import subprocess
-import sys
-import time
+
+from certificate_smoothing import solve
 
 CASES = {
     'C': ('config/transfers/seed_ot_20rev.yaml', []),
@@ -33,22 +31,6 @@ SKIES = {
     'both': ['third_body.sun=true', 'third_body.moon=true', 'eclipses=conical'],
 }
 """The forces of each sky, as CLI overrides."""
-
-
-def solve(path, overrides):
-    """Solve one case by the CLI; its summary, the wall time [s] and the loads around it."""
-    command = [sys.executable, '-m', 'lowthrust_core', 'solve', path, '--json']
-    for item in overrides:
-        command += ['--set', item]
-    load = os.getloadavg()[0]
-    started = time.perf_counter()
-    done = subprocess.run(command, capture_output=True, text=True)
-    wall = time.perf_counter() - started
-    try:
-        summary = json.loads(done.stdout)
-    except json.JSONDecodeError:
-        summary = {'status': f'exit {done.returncode}: {done.stderr.strip()[-300:]}'}
-    return summary, wall, (load, os.getloadavg()[0])
 
 
 def number(value, form):
@@ -91,7 +73,7 @@ def main():
         for epoch in args.epochs:
             for sky in args.skies:
                 timed = [f'epoch_utc={epoch}'] if sky != 'none' else []
-                summary, wall, loads = solve(path, overrides + timed + SKIES[sky] + args.set)
+                summary, wall, *loads = solve(path, overrides + timed + SKIES[sky] + args.set)
                 print(row(name, epoch if timed else None, sky, summary, wall, loads),
                       flush=True)
                 if args.log:

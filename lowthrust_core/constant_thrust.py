@@ -745,17 +745,8 @@ class ConstantThrust(contract.Problem):
                                            held)
         z = problem.conditions.join(warm[problem.free], warm[len(COSTATES)],
                                     warm[len(COSTATES) + 1])
-        try:
-            system = problem.system(z)
-        except integrators.IntegrationError as error:
-            result = end_conditions.start_failed(run, z, error, stage)
-        else:
-            result = run.continue_stage(stage, problem, system, z, run.stage_end_tolerance(),
-                                        set_up=1)
-        if held:
-            solution = self._free_the_range(run, result, problem, eps)
-            return dataclasses.replace(solution, spec=self.spec)
-        return self._sharpen(run, result, problem, eps)
+        solution = self._end_stage(run, problem, z, stage, eps, held)
+        return dataclasses.replace(solution, spec=self.spec) if held else solution
 
     def _from_neighbour(self, run, warm):
         """
@@ -925,12 +916,20 @@ class ConstantThrust(contract.Problem):
         problem = self._sharpening_problem(run, eps, eps_s_scale, held)
         conditions = problem.conditions
         z0 = conditions.join(start, conditions.geometry.kf, 0.0)
+        return self._end_stage(run, problem, z0, label, eps, held)
+
+    def _end_stage(self, run, problem, z, stage, eps, held):
+        """
+        Move the end conditions from z in `stage`, then free the range (held) or sharpen.
+
+        :return: the Solution of `_free_the_range` or `_sharpen`.
+        """
         try:
-            system = problem.system(z0)
+            system = problem.system(z)
         except integrators.IntegrationError as error:
-            result = end_conditions.start_failed(run, z0, error, label)
+            result = end_conditions.start_failed(run, z, error, stage)
         else:
-            result = run.continue_stage(label, problem, system, z0, run.stage_end_tolerance(),
+            result = run.continue_stage(stage, problem, system, z, run.stage_end_tolerance(),
                                         set_up=1)
         if held:
             return self._free_the_range(run, result, problem, eps)

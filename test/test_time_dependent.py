@@ -522,14 +522,20 @@ def test_the_power_limited_control_through_the_shadow_retraces_the_extremal():
     assert len(trajectory.penumbrae()) == 6  # an eclipse a revolution: in and out
     control = trajectory.control_history(certificate.SAMPLES_PER_REVOLUTION)
     assert len(control.arcs) == 13
+    cert, _ = _fly_to_own_end(trajectory, control, spec)
+    assert cert.max_element_error < 1e-10
+    assert abs(cert.longitude_error_rad) < 1e-9
+
+
+def _fly_to_own_end(trajectory, control, spec):
+    """Certify `control` against the extremal's own end: (Certificate, the end's sample)."""
     g = trajectory.geometry
     end = trajectory.sample([g.kf])
     initial = np.concatenate([g.x0[:5], [g.k0]])
     cert = certificate.certify_control(control, spec.units, initial, end['mee_lk'][0, :5],
                                        g.kf + end['mee_lk'][0, 5],
                                        perturbations=certificate.spec_perturbations(spec))
-    assert cert.max_element_error < 1e-10
-    assert abs(cert.longitude_error_rad) < 1e-9
+    return cert, end
 
 
 class SmoothedTurningShadow(TurningShadow):
@@ -575,12 +581,7 @@ def test_the_certificate_with_the_solvers_shadow_retraces_the_extremal(monkeypat
     trajectory = ConstantThrustTrajectory(problem, costates)
     control = trajectory.control_history(certificate.SAMPLES_PER_REVOLUTION)
     assert len(control.arcs) > len(trajectory.thrust_arcs())  # penumbrae inside thrust arcs
-    g = trajectory.geometry
-    end = trajectory.sample([g.kf])
-    initial = np.concatenate([g.x0[:5], [g.k0]])
-    cert = certificate.certify_control(control, spec.units, initial, end['mee_lk'][0, :5],
-                                       g.kf + end['mee_lk'][0, 5],
-                                       perturbations=certificate.spec_perturbations(spec))
+    cert, end = _fly_to_own_end(trajectory, control, spec)
     assert cert.max_element_error < 2e-9
     assert abs(cert.longitude_error_rad) < 2e-9
     assert cert.final_mass_kg == pytest.approx(end['mass'][0] * spec.units.mass_kg, rel=1e-9)
