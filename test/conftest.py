@@ -4,8 +4,11 @@ import os
 import shutil
 import tempfile
 
+import time
+
 import heyoka as hy
 from lowthrust_core import compile_cache, dynamics
+from lowthrust_core import spec as spec_module
 import pytest
 
 
@@ -44,3 +47,32 @@ def ros_install(tmp_path_factory):
     """Build the colcon workspace of the ROS tests, once per session (ros_fixtures)."""
     import ros_fixtures  # Imports rclpy: only for the tests that use it.
     return ros_fixtures.build_install(tmp_path_factory)
+
+
+class Clock:
+    """
+    time.perf_counter that jumps past the time budget when told (`run_out`).
+
+    Installed in place of time.perf_counter (every clock of the solver: the continuation's
+    budget, the integrator's deadline), so that a time budget ends after a chosen progress
+    line as deterministically as a cancel does.
+    """
+
+    def __init__(self, real):
+        self.real = real
+        self.offset = 0.0
+
+    def __call__(self):
+        return self.real() + self.offset
+
+    def run_out(self):
+        """Move the clock past the end of any budget started before (the largest + 1 s)."""
+        self.offset += spec_module.SOLVER_LIMITS['time_budget_s'][1] + 1.0
+
+
+@pytest.fixture
+def budget_clock(monkeypatch):
+    """Install a Clock as time.perf_counter for the test (real time until `run_out`)."""
+    clock = Clock(time.perf_counter)
+    monkeypatch.setattr(time, 'perf_counter', clock)
+    return clock

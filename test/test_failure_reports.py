@@ -27,7 +27,6 @@ import io
 import json
 import pathlib
 import re
-import time
 
 import lowthrust_core as lc
 from lowthrust_core import cli, constant_thrust, integrators, storage
@@ -106,7 +105,7 @@ class Recorder:
 
     The stop comes after `cancel_after` lines, or after the first line of the stage
     `cancel_in` (in its middle when it has more lines): a cancel (`cancel` returns True
-    from then on) or, given a `clock` (Clock), the end of the time budget (the clock jumps
+    from then on) or, given a `clock` (conftest.Clock), the end of the time budget (the clock jumps
     past it in that progress call).
     """
 
@@ -132,27 +131,6 @@ class Recorder:
 
     def cancel(self):
         return self.clock is None and self.due()
-
-
-class Clock:
-    """
-    time.perf_counter that jumps past the time budget when told (`run_out`).
-
-    Installed in place of time.perf_counter (every clock of the solver: the continuation's
-    budget, the integrator's deadline), so that a time budget ends after a chosen progress
-    line as deterministically as a cancel does.
-    """
-
-    def __init__(self, real):
-        self.real = real
-        self.offset = 0.0
-
-    def __call__(self):
-        return self.real() + self.offset
-
-    def run_out(self):
-        """Move the clock past the end of any budget started before (the largest + 1 s)."""
-        self.offset += spec_module.SOLVER_LIMITS['time_budget_s'][1] + 1.0
 
 
 def runs_of(lines):
@@ -284,12 +262,12 @@ def starts_where_it_was(resumed, point, expected):
 @pytest.mark.slow
 @pytest.mark.parametrize('stop', ['cancelled', 'time_budget'])
 def test_a_stop_in_the_middle_of_each_stage_reports_it_and_resumes(
-        reference, stop, tmp_path, monkeypatch):
+        reference, stop, tmp_path, request):
     """
     Cancelled, or out of time, in the middle of each stage; the directory resumes to the answer.
 
     The time budget ends where the cancel comes: the solver's clock (time.perf_counter, a
-    Clock) jumps past the budget in the progress call after which the cancel would come.
+    conftest.Clock) jumps past the budget in the progress call after which the cancel would come.
 
     Up to the first stage whose stop leaves a point of the constant-thrust path of a free
     range and longitude (costates.json's `stopped_in` and `smoothing`: RESUMED), each stage
@@ -305,10 +283,7 @@ def test_a_stop_in_the_middle_of_each_stage_reports_it_and_resumes(
     """
     case, expected, lines, middles = reference
     spec = lc.load(CASE, case.args())
-    clock = None
-    if stop == 'time_budget':
-        clock = Clock(time.perf_counter)
-        monkeypatch.setattr(time, 'perf_counter', clock)
+    clock = request.getfixturevalue('budget_clock') if stop == 'time_budget' else None
     resumed = {None: (cli.EXIT_CONVERGED, expected)}
     route = [stage for stage, _ in runs_of(lines)]
     first = (next(i for i, stage in enumerate(route)  # the searches before it: no point

@@ -192,27 +192,31 @@ def test_power_limited_at_a_fixed_time_over_any_revolutions():
     assert abs(cert.longitude_error_rad) <= 1e-6
 
 
-@pytest.mark.parametrize('stop', [
-    'cancel', pytest.param('time_budget', marks=pytest.mark.slow)])
-def test_a_search_stopped_midway_is_a_status_with_a_whole_solution(stop):
-    """Cancelled (or out of time) during the walk: a status, the summary still builds."""
+@pytest.mark.parametrize('stop', ['cancel', 'time_budget'])
+def test_a_search_stopped_midway_is_a_status_with_a_whole_solution(stop, request):
+    """
+    Cancelled (or out of time) during the walk: a status, the summary still builds.
+
+    The time budget ends where the cancel comes: after the search's fifth progress line the
+    solver's clock (time.perf_counter, a conftest.Clock) jumps past the budget.
+    """
     seen = []
+    clock = request.getfixturevalue('budget_clock') if stop == 'time_budget' else None
+
+    def searched():
+        return seen.count(revolution_search.STAGE) >= 5
 
     def progress(tau, residual, step, stage):
         seen.append(stage)
+        if clock is not None and searched():
+            clock.run_out()
 
     def cancel():
-        return stop == 'cancel' and seen.count(revolution_search.STAGE) >= 5
-    overrides = TIMED + FREE
-    if stop == 'time_budget':
-        baseline = lc.solve(lc.load(SEED_A, overrides))
-        # A budget that ends inside the search, which takes most of the solve's time.
-        budget = baseline.stats['wall_time_s'] * 0.5
-        overrides = overrides + [f'solver.time_budget_s={budget!r}']
-    solution = lc.solve(lc.load(SEED_A, overrides), progress=progress, cancel=cancel)
+        return clock is None and searched()
+    solution = lc.solve(lc.load(SEED_A, TIMED + FREE), progress=progress, cancel=cancel)
     assert not solution.converged
     assert solution.status == ('cancelled' if stop == 'cancel' else 'time_budget')
-    assert revolution_search.STAGE in seen
+    assert searched()
     summary = solution.summary()
     assert summary['status'] == solution.status
     assert len(summary['costates']) == 6
