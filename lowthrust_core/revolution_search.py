@@ -668,8 +668,17 @@ class _Search:
             here = after
 
     def record(self, result):
-        """List the search as one stage, and what it found in the stats."""
-        self.run.record_stage(STAGE, result.status, result.tau, self.steps, self.propagations,
+        """
+        List the search as one stage, and what it found in the stats.
+
+        Stopped from outside, its tau is that of its last progress line (the solve's message:
+        `solver.Run.stopped_message`), not that of the continuation the stop ended, which
+        may not have made a step.
+        """
+        reached = self.run.reached
+        tau = (reached['tau'] if result.status in ('cancelled', 'time_budget')
+               and reached.get('stage') == STAGE else result.tau)
+        self.run.record_stage(STAGE, result.status, tau, self.steps, self.propagations,
                               result.max_residual, rejected_steps=self.rejected,
                               residual_propagations=self.residual_propagations)
         self.run.stats[STAGE] = {

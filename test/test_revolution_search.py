@@ -221,6 +221,9 @@ def test_a_search_stopped_midway_is_a_status_with_a_whole_solution(stop, request
     assert summary['status'] == solution.status
     assert len(summary['costates']) == 6
     assert solution.stats['stages'][-1]['stage'] == revolution_search.STAGE
+    # The stage's tau is the message's, that of the last progress line.
+    assert solution.stats['stages'][-1]['tau'] == solution.tau
+    assert f'at tau = {solution.tau:.6g}' in solution.message
     assert_counters_add_up(solution.stats)
 
 
