@@ -78,6 +78,10 @@ class Extremal(abc.ABC):
         """List the thrust arcs [(K_start, K_end)] [rad], or None when thrust is continuous."""
 
     @abc.abstractmethod
+    def penumbrae(self):
+        """List the passages through the shadow's penumbra [(K_in, K_out)] [rad]; [] without."""
+
+    @abc.abstractmethod
     def sample_in_s(self, count):
         """Sample uniform in the regularised variable s (dict), or None when not in s."""
 

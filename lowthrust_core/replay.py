@@ -12,7 +12,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from . import certificate
-from .storage import SWITCHING_COLUMN
+from .storage import SHADOW_COLUMN, SWITCHING_COLUMN
 
 
 def profile_thrust_arcs(profile):
@@ -43,11 +43,12 @@ def control_from_profile(saved, gap=1e-3):
     """
     Rebuild the control history of a saved solution from profile.csv alone.
 
-    Power-limited: the RTN acceleration samples against time
-    (`certificate.control_from_acceleration`). Constant thrust: thrust-force arcs
+    Power-limited: the RTN acceleration samples against time (`acceleration_control`).
+    Constant thrust: thrust-force arcs
     (`certificate.control_from_thrust_arcs`) on the arcs of `profile_thrust_arcs`, the force
     T along the sampled acceleration direction, time and direction at the switches from
-    cubic splines in K, and the mass left to the re-propagation.
+    cubic splines in K, and the mass left to the re-propagation; with a shadow each arc is
+    cut at the penumbrae's bounds (`certificate.smooth_stretches`), rows of the file.
 
     :param saved: a SavedSolution.
     :param gap: samples closer to a switch than this fraction of the sampling step are
@@ -57,26 +58,49 @@ def control_from_profile(saved, gap=1e-3):
     profile, spec = saved.profile, saved.spec
     time_s, k = profile.time_s, profile.k_rad
     accel = profile.accel_rtn_m_s2
+    penumbrae = (certificate.penumbra_passages(k, profile[SHADOW_COLUMN])
+                 if SHADOW_COLUMN in profile else [])
     if not saved.constant_thrust:
-        return certificate.control_from_acceleration(time_s, accel, time_s[-1])
+        return acceleration_control(time_s, k, accel, penumbrae)
     direction = accel / np.linalg.norm(accel, axis=1)[:, None]
     time_of_k = CubicSpline(k, time_s)
     direction_of_k = CubicSpline(k, direction, axis=0)
     margin = gap * float(np.max(np.diff(k)))
     arcs = []
-    for start, end in profile_thrust_arcs(profile):
+    for start, end, penumbra in certificate.smooth_stretches(profile_thrust_arcs(profile),
+                                                             penumbrae):
         index = np.flatnonzero((k > start + margin) & (k < end - margin))
+        points = np.linspace(start, end, certificate.SPLINE_DEGREE + 1)
         if len(index) + 2 >= certificate.SPLINE_DEGREE + 1:
             times = np.concatenate([[time_of_k(start)], time_s[index], [time_of_k(end)]])
             unit = np.vstack([direction_of_k(start), direction[index], direction_of_k(end)])
+        elif penumbra:  # a file without the penumbra's rows: the direction between its ends
+            times = time_of_k(points)
+            unit = np.array([np.interp(points, k, column) for column in direction.T]).T
         else:
-            points = np.linspace(start, end, certificate.SPLINE_DEGREE + 1)
             times, unit = time_of_k(points), direction_of_k(points)
         unit = unit / np.linalg.norm(unit, axis=1)[:, None]
         arcs.append(certificate.ControlArc(times, spec.spacecraft.thrust_n * unit))
     craft = spec.spacecraft
     return certificate.control_from_thrust_arcs(arcs, time_s[-1], craft.exhaust_velocity_m_s,
                                                 craft.mass_kg)
+
+
+def acceleration_control(time_s, k, accel, penumbrae):
+    """
+    Power-limited: the sampled RTN acceleration [m/s^2] against time, cut at the penumbrae.
+
+    Across a penumbra the acceleration falls with the shadow factor within minutes: each
+    stretch between the penumbrae's bounds (rows of the file, `storage.profile_columns`) is
+    a spline of its own, as in the solver's certificate. A file without the penumbra's rows
+    (too few in a stretch for a spline) is flown as one spline.
+    """
+    stretches = [np.flatnonzero((k >= start) & (k <= end)) for start, end, _
+                 in certificate.smooth_stretches([(k[0], k[-1])], penumbrae)]
+    if min(len(index) for index in stretches) < certificate.SPLINE_DEGREE + 1:
+        return certificate.control_from_acceleration(time_s, accel, time_s[-1])
+    arcs = tuple(certificate.ControlArc(time_s[index], accel[index]) for index in stretches)
+    return certificate.ControlHistory(arcs, float(time_s[-1]))
 
 
 def certify_profile(saved):

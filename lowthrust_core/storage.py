@@ -47,6 +47,11 @@ FORMAT_VERSION = 1
 """Version of the solution-directory format."""
 PROFILE_STEP_DEG = 1.0
 """Sampling step of profile.csv [deg of K]: 360 samples per revolution, like the certificate."""
+PENUMBRA_ROWS = {True: 20, False: 100}
+"""Intervals of profile.csv rows across each penumbra, of a constant-thrust extremal (True)
+and a power-limited one, whose acceleration falls with the shadow factor: the file alone
+then rebuilds the control to 4e-8 and 4e-9 of the target elements (docs/validation.md,
+"Solution files flown again")."""
 SWITCHING_SAMPLES_PER_REVOLUTION = 360
 """Samples of switching.csv per revolution of K, uniform in s."""
 
@@ -64,6 +69,9 @@ PROFILE_UNITS = {
 SWITCHING_COLUMN = 'switching_canonical'
 """Extra profile.csv column of constant-thrust solutions: the switching function S
 [canonical TU/DU] of `dynamics.switching_function`; the thrust is on where S > 0."""
+SHADOW_COLUMN = 'shadow'
+"""Extra profile.csv column of solutions with a shadow (`profile.SKY_COLUMNS`): its smoothed
+factor nu, 1 in sunlight and 0 in the umbra."""
 SWITCHING_UNITS = {'s_canonical': '1', 'k_rad': 'rad', 'revolutions': '1',
                    SWITCHING_COLUMN: 'TU/DU', 'throttle': '1'}
 """Columns of switching.csv: s, the regularised variable of the solver (dK/ds =
@@ -233,16 +241,36 @@ def json_ready(value):
     return value
 
 
+def profile_longitudes(trajectory, k):
+    """
+    Return the longitudes K [rad] of profile.csv: k, and PENUMBRA_ROWS across each penumbra.
+
+    :param trajectory: a `contract.Extremal`.
+    :param k: the uniform grid [rad] (`Solution.longitudes`).
+    """
+    penumbrae = trajectory.penumbrae()
+    if not penumbrae:
+        return k
+    rows = PENUMBRA_ROWS[trajectory.thrust_arcs() is not None]
+    return np.union1d(k, np.concatenate([np.linspace(k_in, k_out, rows + 1)
+                                         for k_in, k_out in penumbrae]))
+
+
 def profile_columns(solution, step_deg=PROFILE_STEP_DEG):
     """
-    Sample a Solution uniformly in K for profile.csv.
+    Sample a Solution uniformly in K for profile.csv, and densely across each penumbra.
+
+    Across a penumbra, minutes long, the shadow factor goes from 1 to 0 and the thrust
+    direction turns: each passage adds PENUMBRA_ROWS intervals of rows
+    (`profile_longitudes`), so that the file alone rebuilds the control there
+    (`replay.control_from_profile`).
 
     :param solution: a Solution.
     :param step_deg: largest step between samples [deg of K].
     :return: dict column name -> (n,) array, the columns of PROFILE_UNITS (and
         SWITCHING_COLUMN for constant thrust), in file order.
     """
-    k = solution.longitudes(step_deg)
+    k = profile_longitudes(solution.trajectory, solution.longitudes(step_deg))
     samples = solution.trajectory.sample(k)  # once: the profile and S come from the same run
     history = solution.trajectory.profile_of(samples)
     position, velocity, accel = history.position_m, history.velocity_m_s, history.accel_rtn_m_s2

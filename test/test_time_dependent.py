@@ -29,7 +29,8 @@ import math
 
 import heyoka as hy
 import lowthrust_core as lc
-from lowthrust_core import certificate, dynamics, elements, forces, integrators, problems, shadow
+from lowthrust_core import (certificate, dynamics, elements, forces, integrators, problems,
+                            replay, shadow, storage)
 from lowthrust_core import spec as spec_module
 from lowthrust_core.constant_thrust import ConstantThrustEnd, ConstantThrustTrajectory, final_path
 from lowthrust_core.power_limited import costate_scale, PowerLimitedEnd, PowerLimitedTrajectory
@@ -481,7 +482,7 @@ def test_power_limited_transfer_through_a_turning_shadow(monkeypatch):
 
 
 @pytest.mark.slow  # about 30 s: the sky's systems compile, the shadow is sharpened
-def test_fuel_optimal_transfer_through_the_earths_shadow_certifies():
+def test_fuel_optimal_transfer_through_the_earths_shadow_certifies(tmp_path):
     """
     Through the conical shadow at the equinox, as a user asks for it: converged, certified.
 
@@ -501,6 +502,11 @@ def test_fuel_optimal_transfer_through_the_earths_shadow_certifies():
     assert cert['passes'] and cert['max_element_error'] < 1e-6, cert
     assert abs(cert['longitude_error_rad']) < 1e-6, cert
     assert cert['final_mass_kg'] == pytest.approx(summary['final_mass_kg'], abs=1e-5)
+    # profile.csv alone (its rows across the penumbrae) flies as well: 4.4e-6 when it had
+    # a row a degree only (docs/validation.md, "Solution files flown again").
+    flown = replay.certify_profile(storage.load(storage.save(solution, tmp_path / 'shadow')))
+    assert flown.max_element_error < 1e-6 and abs(flown.longitude_error_rad) < 1e-6
+    assert flown.final_mass_kg == pytest.approx(summary['final_mass_kg'], abs=1e-4)
     sunlit = lc.solve(lc.load(SEED_C, five))
     assert sunlit.converged and summary['final_mass_kg'] < sunlit.summary()['final_mass_kg']
 
@@ -525,6 +531,18 @@ def test_the_power_limited_control_through_the_shadow_retraces_the_extremal():
     cert, _ = _fly_to_own_end(trajectory, control, spec)
     assert cert.max_element_error < 1e-10
     assert abs(cert.longitude_error_rad) < 1e-9
+    # The rows of profile.csv (a degree of K, and storage.PENUMBRA_ROWS across a penumbra)
+    # rebuild it too when cut at the penumbrae; one spline through the same rows cannot.
+    g = trajectory.geometry
+    k = storage.profile_longitudes(trajectory, np.linspace(g.k0, g.kf, 1081))
+    rows = trajectory.profile_at(k)
+    penumbrae = certificate.penumbra_passages(k, rows.shadow)
+    assert len(penumbrae) == 6
+    cut = replay.acceleration_control(rows.time_s, k, rows.accel_rtn_m_s2, penumbrae)
+    whole = replay.acceleration_control(rows.time_s, k, rows.accel_rtn_m_s2, [])
+    cut_error = _fly_to_own_end(trajectory, cut, spec)[0].max_element_error
+    assert cut_error < 1e-8
+    assert _fly_to_own_end(trajectory, whole, spec)[0].max_element_error > 100 * cut_error
 
 
 def _fly_to_own_end(trajectory, control, spec):
