@@ -107,10 +107,8 @@ class ConstantThrustProblem:
         self.timed = timed
         units, craft = spec.units, spec.spacecraft
         self.free = self.geometry.free + [LM_INDEX]
-        self.compiled = integrators.constant_thrust_variational(
-            spec.solver['integrator_tolerance'], self.form, self.regularised, self.homotopy,
-            self.perturbations, timed)
-        layout = self.compiled.layout
+        self.layout = layout = integrators.constant_thrust_layout(regularised, self.perturbations,
+                                                                  timed=timed)
         self.rows = layout.index([integrators.STATES[i] for i in self.geometry.free] + ['l_m'])
         self.pars = dict.fromkeys(layout.parameters, 0.0)
         self.pars.update(sigma=sigma, thrust=craft.thrust_n / units.force_n,
@@ -120,13 +118,26 @@ class ConstantThrustProblem:
         self.last_steps = 0
         self.interrupt = integrators.NO_INTERRUPT
 
+    @property
+    def compiled(self):
+        """
+        Return the variational integrator, built (or loaded from the cache) at first use.
+
+        Not when the problem is built: a correction that carries its Jacobian from an earlier
+        stage (`ConstantThrust._sharpen_to`), or a polish that starts from the stage's, may
+        propagate without variational equations throughout.
+        """
+        return integrators.constant_thrust_variational(
+            self.spec.solver['integrator_tolerance'], self.form, self.regularised,
+            self.homotopy, self.perturbations, self.timed)
+
     def set_stage(self, w0, w1, eps0, eps1, eps_s0, eps_s1):
         """Choose the homotopy path: w = w0 + w1 tau, eps = eps0 + eps1 tau, eps_S."""
         self.pars.update(w0=w0, w1=w1, eps0=eps0, eps1=eps1, eps_s0=eps_s0, eps_s1=eps_s1)
 
     def parameters(self, tau):
         """Runtime parameter vector at continuation parameter tau."""
-        return self.compiled.layout.par_values({**self.pars, 'tau': tau})
+        return self.layout.par_values({**self.pars, 'tau': tau})
 
     def full_costates(self, z):
         """Seven costates (lambda, l_m) from the unknowns z."""
@@ -148,7 +159,7 @@ class ConstantThrustProblem:
 
     def shoot(self, z, tau):
         """Terminal values y = (x(Kf)[free], l_m(Kf)), dy/dz and dy/dtau."""
-        layout = self.compiled.layout
+        layout = self.layout
         final, phi, _ = self.propagate_variations(self.full_costates(z), self.parameters(tau))
         columns = [layout.arguments.index(COSTATES[i]) for i in self.free]
         jac = phi[np.ix_(self.rows, columns)]
@@ -239,9 +250,9 @@ class ConstantThrustEnd(ConstantThrustProblem):
             rhs = self.compiled.functions['rhs']
             k_rates = rhs(final, pars=integrators.function_pars(rhs, pars),
                           time=self.pars['k_final'])
-        return end_conditions.EndState(self.compiled.layout, final, phi, k_rates,
+        return end_conditions.EndState(self.layout, final, phi, k_rates,
                                        self.pars['k_final'],
-                                       self._end_values(self.compiled.layout, final, pars),
+                                       self._end_values(self.layout, final, pars),
                                        self.gradient_names)
 
     def _set_end(self, z):
@@ -278,10 +289,15 @@ class ConstantThrustEnd(ConstantThrustProblem):
                                        self._end_values(layout, final, pars),
                                        self.gradient_names)
 
-    def system(self, z_start, final=False):
-        """Return the residual homotopy from z_start (final: Newton on R = 0 alone)."""
+    def system(self, z_start, final=False, jacobian=None):
+        """
+        Return the residual homotopy from z_start (final: Newton on R = 0 alone).
+
+        :param jacobian: dR/dz near z_start, carried from an earlier stage
+            (`end_conditions.ResidualHomotopy`), or None: evaluated at z_start.
+        """
         return end_conditions.ResidualHomotopy(self.shoot, self.terminal_residual, z_start,
-                                               final)
+                                               final, jacobian)
 
     def solved(self, z):
         """Set K_f, l_t and the geometry of the unknowns z (for the trajectory)."""
@@ -320,7 +336,7 @@ class ConstantThrustTrajectory(contract.Extremal):
         self.geometry = problem.geometry
         self.regularised = problem.regularised
         self.pars = problem.parameters(1.0)
-        self.values = dict(zip(problem.compiled.layout.parameters, self.pars))
+        self.values = dict(zip(problem.layout.parameters, self.pars))
         self.costates = np.asarray(costates, dtype=float)
         self.compiled = integrators.constant_thrust_extremal(
             self.spec.solver['integrator_tolerance'], problem.form, problem.regularised,
@@ -859,12 +875,12 @@ class ConstantThrust(contract.Problem):
                 problem = self._sharpening_problem(run, eps, eps_s_scale, range_held)
             problem.set_stage(1.0, 0.0, eps, 0.0, eps_s_scale * eps ** 2, 0.0)
             try:
-                system = problem.system(result.z)
+                system = problem.system(result.z, jacobian=result.jacobian)
             except integrators.IntegrationError as error:  # stopped, or no propagation
                 result = end_conditions.start_failed(run, result.z, error, label)
                 break
             result = run.continue_stage(label, problem, system, result.z,
-                                        run.stage_end_tolerance(), set_up=1)
+                                        run.stage_end_tolerance(), start=system.carried)
         return result, problem, eps
 
     def _ends_before_sharpening(self, plan):

@@ -206,18 +206,29 @@ class ResidualHomotopy:
     :param residual_only: callable z -> R (cheaper), same failures.
     :param z_start: the start (a solution of the paper's problem, extended).
     :param final: True for a Newton polish on R(z) = 0 alone (no tau).
+    :param jacobian: dR/dz known near z_start (the end of an earlier stage of a neighbouring
+        problem): R(z_start) is then propagated without variational equations, and `carried`
+        is the start of `continuation.continue_to_one` (dR/dz, df/dtau = R(z_start)).
 
     The propagation that gives R(z_start) also serves the first evaluation when it is at
-    z_start (a continuation's start): no propagation is made twice, so a stage on this
-    system counts no set-up propagation.
+    z_start (a continuation's start; with a carried Jacobian the first residual-only one):
+    no propagation is made twice, so a stage on this system counts no set-up propagation.
     """
 
-    def __init__(self, shoot, residual_only, z_start, final=False):
+    def __init__(self, shoot, residual_only, z_start, final=False, jacobian=None):
         self.shoot = shoot
         self.residual_only = residual_only
         self.size = len(z_start)
-        self.first = None if final else (np.array(z_start, dtype=float), *shoot(z_start))
-        self.start = np.zeros(self.size) if final else self.first[1]
+        self.first = self.carried = None
+        if final:
+            self.start = np.zeros(self.size)
+        elif jacobian is None:
+            self.first = (np.array(z_start, dtype=float), *shoot(z_start))
+            self.start = self.first[1]
+        else:
+            self.z_start = np.array(z_start, dtype=float)
+            self.start = residual_only(self.z_start)
+            self.carried = (np.array(jacobian, dtype=float), self.start.copy())
 
     def __call__(self, z, tau):
         first, self.first = self.first, None
@@ -230,6 +241,8 @@ class ResidualHomotopy:
         return value - (1.0 - tau) * self.start, jacobian, self.start.copy()
 
     def residual(self, z, tau):
+        if self.carried is not None and np.array_equal(z, self.z_start):
+            return tau * self.start  # R(z_start) - (1 - tau) R(z_start), propagated once
         try:
             return self.residual_only(z) - (1.0 - tau) * self.start
         except integrators.IntegrationError:

@@ -12,7 +12,8 @@ fixed at the free-time optimum gives the free-time solution back with a zero tim
 import math
 
 import lowthrust_core as lc
-from lowthrust_core import certificate, end_conditions, problems, spec as spec_module
+from lowthrust_core import certificate, continuation, end_conditions, problems
+from lowthrust_core import spec as spec_module
 from lowthrust_core.constant_thrust import ConstantThrustEnd, final_path
 from lowthrust_core.power_limited import costate_scale, PowerLimitedEnd
 import numpy as np
@@ -238,6 +239,51 @@ def test_residual_alone_equals_the_variational_residual(path, keys):
         cheap = problem.terminal_residual
     z = problem.conditions.join(costates, problem.geometry.kf + 0.02, 0.01)
     assert_allclose(cheap(z), problem.shoot(z)[0], rtol=1e-10, atol=1e-12)
+
+
+def test_a_carried_jacobian_reaches_the_root_without_a_variational_propagation():
+    """
+    A residual homotopy started from a neighbour's Jacobian solves R = 0 by residuals alone.
+
+    R(z) = A z + z^3 / 10 - b, the Jacobian carried that of another b's root (A + 3 diag(z^2)
+    / 10 there, as a sharpening correction carries the last one's): the continuation ends at
+    the root Newton finds with the exact Jacobian, R(z_start) propagated once, shoot (the
+    propagation with variational equations) never called.
+    """
+    a = np.array([[3.0, 1.0, 0.2], [0.5, 2.0, -0.4], [0.1, -0.3, 1.5]])
+    b_old, b_new = np.array([1.0, -0.5, 0.3]), np.array([1.2, -0.4, 0.45])
+    calls = {'shoot': 0, 'residual': 0}
+
+    def residual_of(b):
+        return lambda z: a @ z + z ** 3 / 10.0 - b
+
+    def jacobian(z):
+        return a + np.diag(3.0 * z ** 2 / 10.0)
+
+    def newton(b, z):
+        for _ in range(50):
+            z = z - np.linalg.solve(jacobian(z), residual_of(b)(z))
+        return z
+
+    def shoot(z):
+        calls['shoot'] += 1
+        return residual_of(b_new)(z), jacobian(z)
+
+    def residual_only(z):
+        calls['residual'] += 1
+        return residual_of(b_new)(z)
+
+    z_start = newton(b_old, np.zeros(3))
+    system = end_conditions.ResidualHomotopy(shoot, residual_only, z_start,
+                                             jacobian=jacobian(z_start))
+    settings = continuation.ContinuationSettings(
+        initial_step=0.25, min_step=1e-4, corrector_tolerance=1e-9, final_tolerance=1e-12,
+        max_newton_iterations=8, time_budget_s=60.0)
+    result = continuation.continue_to_one(system, z_start, settings, start=system.carried)
+    assert result.converged, result.message
+    assert_allclose(result.z, newton(b_new, z_start), rtol=0, atol=1e-11)
+    assert calls['shoot'] == 0
+    assert calls['residual'] == result.residual_evaluations  # z_start's served twice, once made
 
 
 @pytest.mark.slow
