@@ -931,9 +931,25 @@ class ConstantThrust(contract.Problem):
         else:
             result = run.continue_stage(stage, problem, system, z, run.stage_end_tolerance(),
                                         set_up=1)
+        if held and result.converged:
+            result, problem = self._search_at_held(run, result, problem, eps)
         if held:
             return self._free_the_range(run, result, problem, eps)
         return self._sharpen(run, result, problem, eps)
+
+    def _search_at_held(self, run, result, problem, eps):
+        """Search the revolutions at eps from the held range; hold the range found."""
+        solver = self.spec.solver
+        eps_s_scale = solver['eps_s'] / solver['smoothing'] ** 2
+        free = self._sharpening_problem(run, eps, eps_s_scale)
+        costates, k_final, l_t = problem.conditions.split(result.z)
+        found = run.search_revolutions(free, free.conditions.join(costates, k_final, l_t))
+        if not found.converged:
+            return found, problem
+        costates, k_final, l_t = free.conditions.split(found.z)
+        run.start_at(end_conditions.revolutions(free.conditions.geometry, k_final))
+        held = self._sharpening_problem(run, eps, eps_s_scale, True)
+        return dataclasses.replace(found, z=held.conditions.join(costates, k_final, l_t)), held
 
     def _free_the_range(self, run, result, problem, eps):
         """
