@@ -808,7 +808,7 @@ class ConstantThrust(contract.Problem):
             start = problem.conditions.join(start[problem.free], start[len(COSTATES)],
                                             start[len(COSTATES) + 1])
         result = run.follow_flight_time(problem, start)
-        return self._sharpen(run, result, problem, eps)
+        return self._hold_the_range(run, result, problem, eps)
 
     def _sharpen(self, run, result, problem, eps):
         """
@@ -931,25 +931,39 @@ class ConstantThrust(contract.Problem):
         else:
             result = run.continue_stage(stage, problem, system, z, run.stage_end_tolerance(),
                                         set_up=1)
-        if held and result.converged:
-            result, problem = self._search_at_held(run, result, problem, eps)
-        if held:
-            return self._free_the_range(run, result, problem, eps)
-        return self._sharpen(run, result, problem, eps)
+        if not held:
+            return self._sharpen(run, result, problem, eps)
+        if result.converged:  # the revolutions searched from the guide's range
+            free = self._sharpening_problem(run, eps, self._eps_s_scale())
+            costates, k_final, l_t = problem.conditions.split(result.z)
+            result = run.search_revolutions(free, free.conditions.join(costates, k_final, l_t))
+            return self._hold_the_range(run, result, free, eps)
+        return self._free_the_range(run, result, problem, eps)
 
-    def _search_at_held(self, run, result, problem, eps):
-        """Search the revolutions at eps from the held range; hold the range found."""
+    def _eps_s_scale(self):
+        """Return eps_S / eps^2 of the spec (eps_S follows eps^2 in the sharpening)."""
         solver = self.spec.solver
-        eps_s_scale = solver['eps_s'] / solver['smoothing'] ** 2
-        free = self._sharpening_problem(run, eps, eps_s_scale)
+        return solver['eps_s'] / solver['smoothing'] ** 2
+
+    def _hold_the_range(self, run, result, problem, eps):
+        """
+        Hold the range a search found at eps, then sharpen there and free it (`_free_the_range`).
+
+        The troughs of the cost along the range at PATH_SMOOTHING are not those of the sharp
+        switches: the range found is held while the switches are sharpened to
+        solver.smoothing, and freed only there (docs/method.md, "The path in the flight
+        time").
+
+        :param result: the free-range ContinuationResult of the search at eps.
+        :param problem: the free-range shooting function at eps it solved.
+        """
+        if not result.converged:
+            return self._sharpen(run, result, problem, eps)
         costates, k_final, l_t = problem.conditions.split(result.z)
-        found = run.search_revolutions(free, free.conditions.join(costates, k_final, l_t))
-        if not found.converged:
-            return found, problem
-        costates, k_final, l_t = free.conditions.split(found.z)
-        run.start_at(end_conditions.revolutions(free.conditions.geometry, k_final))
-        held = self._sharpening_problem(run, eps, eps_s_scale, True)
-        return dataclasses.replace(found, z=held.conditions.join(costates, k_final, l_t)), held
+        run.start_at(end_conditions.revolutions(problem.conditions.geometry, k_final))
+        held = self._sharpening_problem(run, eps, self._eps_s_scale(), True)
+        result = dataclasses.replace(result, z=held.conditions.join(costates, k_final, l_t))
+        return dataclasses.replace(self._free_the_range(run, result, held, eps), spec=self.spec)
 
     def _free_the_range(self, run, result, problem, eps):
         """
