@@ -922,6 +922,10 @@ class ConstantThrust(contract.Problem):
         """
         Move the end conditions from z in `stage`, then free the range (held) or sharpen.
 
+        After the time moved at the guide's range (HELD_RANGE_STAGE) the revolutions are
+        searched there and the range found is held (`_hold_the_range`); after a sharpening
+        at a held range (a resume in HELD_SHARPENING_STAGE) the range is freed.
+
         :return: the Solution of `_free_the_range` or `_sharpen`.
         """
         try:
@@ -933,7 +937,7 @@ class ConstantThrust(contract.Problem):
                                         set_up=1)
         if not held:
             return self._sharpen(run, result, problem, eps)
-        if result.converged:  # the revolutions searched from the guide's range
+        if result.converged and stage == HELD_RANGE_STAGE:  # searched from the guide's range
             free = self._sharpening_problem(run, eps, self._eps_s_scale())
             costates, k_final, l_t = problem.conditions.split(result.z)
             result = run.search_revolutions(free, free.conditions.join(costates, k_final, l_t))

@@ -72,19 +72,19 @@ REQUESTS = {
         'sharpen_switches')),
     'guide': Request(FREE_END, 3.2, (
         'power_limited', 'revolution_search', 'power_limited', 'power_limited_to_fuel_optimal',
-        'time_at_range', 'sharpen_at_range', 'end_conditions', 'sharpen_switches'),
-        ('power_limited',)),
+        'time_at_range', 'revolution_search', 'sharpen_at_range', 'end_conditions',
+        'sharpen_switches'), ('power_limited', 'fuel_optimal')),
     'path': Request(FREE_END, 2.6, (
         'power_limited', 'revolution_search', 'power_limited', 'power_limited_to_min_time',
-        'revolution_search', 'flight_time', 'revolution_search', 'sharpen_switches'),
-        ('power_limited', 'min_time', 'fuel_optimal')),
+        'revolution_search', 'flight_time', 'revolution_search', 'sharpen_at_range',
+        'end_conditions', 'sharpen_switches'), ('power_limited', 'min_time', 'fuel_optimal')),
 }
 """At 3.2 days the power-limited optimum's rms acceleration is 0.73 T/m0 (guided: the
-power-limited search, the blend over its range, the end conditions at its range, the
-sharpening there, the range freed, the sharpening on; a solve of 8 s at a load
-of 3 on 2 cores); at 2.6 days 0.91 T/m0, above GUIDE_RATIO (the path: the power-limited
-search, the minimum-time transfer and its search, the flight time from 2.29 days, the search
-at 2.6 days; 35 s)."""
+power-limited search, the blend over its range, the end conditions at its range, the search
+from there, the sharpening at the range found, the range freed, the sharpening on; a solve of
+8 s at a load of 3 on 2 cores); at 2.6 days 0.91 T/m0, above GUIDE_RATIO (the path: the
+power-limited search, the minimum-time transfer and its search, the flight time from 2.29
+days, the search at 2.6 days, then as the guide from its search; 35 s)."""
 
 
 @dataclass(frozen=True)
