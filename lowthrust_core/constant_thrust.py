@@ -982,7 +982,14 @@ class ConstantThrust(contract.Problem):
         costates, k_final, l_t = problem.conditions.split(result.z)
         run.start_at(end_conditions.revolutions(problem.conditions.geometry, k_final))
         held = self._sharpening_problem(run, eps, self._eps_s_scale(), True)
-        result = dataclasses.replace(result, z=held.conditions.join(costates, k_final, l_t))
+        free, fixed = problem.conditions, held.conditions
+        # The held rows and unknowns are the free ones but the K_f row (H~) and column: the
+        # search's Jacobian at the trough, without them, is the held one there (the
+        # sharpening starts from it, `_sharpen_to`).
+        block = np.ix_([free.rows.index(row) for row in fixed.rows],
+                       [free.unknowns.index(name) for name in fixed.unknowns])
+        result = dataclasses.replace(result, z=fixed.join(costates, k_final, l_t),
+                                     jacobian=result.jacobian[block])
         return dataclasses.replace(self._free_the_range(run, result, held, eps), spec=self.spec)
 
     def _free_the_range(self, run, result, problem, eps):
