@@ -238,6 +238,9 @@ class ResidualHomotopy:
 
 STAGE = 'end_conditions'
 """Label of the continuation stage that frees the end."""
+SHADOW_ALONE_STAGE = 'end_conditions_shadow'
+"""Label of the end conditions' stage with the shadow alone, when the whole sky at once
+stalled (`shadow_first`)."""
 SHADOW_START_SMOOTHING = 8.0
 """Eclipse smoothing at which the shadow enters (the end conditions' stage): a half-width of
 8 apparent solar radii (about 4 deg, some 15 minutes of a GEO orbit) of the shadow's edge."""
@@ -297,7 +300,8 @@ def free_end_stage(run, factory, start):
     (fuel-optimal at a fixed time) the local stage, which ends on the stationary point
     nearest the guess. With the shadow the stage runs at a broad eclipse smoothing, and
     stages of the same residual homotopy sharpen it to solver.eclipse_smoothing
-    (docs/method.md#bringing-the-sky-in).
+    (docs/method.md#bringing-the-sky-in); when that stage stalls with the Sun or the Moon
+    as well, the shadow is brought in alone first (`shadow_first`).
     """
     smoothings = shadow_smoothings(run.spec)
     problem = run.problem(_smoothed(factory, smoothings[0]) if smoothings else factory)
@@ -311,6 +315,8 @@ def free_end_stage(run, factory, start):
         except integrators.IntegrationError as error:
             return start_failed(run, z0, error, STAGE), problem, start
         result = run.continue_stage(STAGE, problem, system, z0, run.stage_end_tolerance())
+        if result.status == 'stalled' and smoothings and run.spec.third_body:
+            result = shadow_first(run, factory, problem, smoothings[0], z0)
     for smoothing in smoothings[1:]:
         if not result.converged:
             break
@@ -329,6 +335,37 @@ def free_end_stage(run, factory, start):
     if result.converged and conditions.free_range:
         result = check_range_minimum(run, conditions, result)
     return result, problem, conditions.split(result.z)[0]
+
+
+def shadow_first(run, factory, problem, smoothing, z0):
+    """
+    Bring the shadow in alone, then the Sun and the Moon: the stage's second route.
+
+    Taken when the residual homotopy that brings the whole sky in at once from z0 stalls (a
+    fold of its path: case F at the 2027 March equinox, docs/validation.md, "The seed cases
+    under the whole sky"). The same homotopy from z0 with the thrust factor alone (a spec
+    without `third_body`; t and l_t are states all the same, so the unknowns are the same),
+    then from its solution with every force (docs/method.md#bringing-the-sky-in).
+
+    :param problem: the shooting function of the whole sky at the eclipse smoothing
+        `smoothing` of the stage.
+    :return: the ContinuationResult of the whole sky, or of the first stage that failed.
+    """
+    tolerance = run.stage_end_tolerance()
+    alone = run.problem(_smoothed(
+        lambda spec: factory(dataclasses.replace(spec, third_body=())), smoothing))
+    try:
+        system = alone.system(z0)
+    except integrators.IntegrationError as error:
+        return start_failed(run, z0, error, SHADOW_ALONE_STAGE)
+    result = run.continue_stage(SHADOW_ALONE_STAGE, alone, system, z0, tolerance)
+    if not result.converged:
+        return result
+    try:
+        system = problem.system(result.z)
+    except integrators.IntegrationError as error:
+        return start_failed(run, result.z, error, STAGE)
+    return run.continue_stage(STAGE, problem, system, result.z, tolerance)
 
 
 def start_failed(run, z0, error, label):
