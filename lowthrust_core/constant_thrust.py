@@ -664,8 +664,9 @@ class ConstantThrust(contract.Problem):
         flight time is refused as infeasible); the flight time is then continued from there
         to the requested one at PATH_SMOOTHING, the range in proportion, and the revolutions
         searched there (`solver.Run.follow_flight_time`), the switches sharpened to
-        solver.final_smoothing and the result polished (docs/method.md, "The path in the
-        flight time").
+        solver.final_smoothing (the range found held down to solver.smoothing,
+        `_hold_the_range`) and the result polished (docs/method.md, "The path in the flight
+        time").
 
         :param guide: the power-limited Solution of this spec that guides the solve when a
             step of the path fails (`_guided_solve`), or None: no such fallback (the guide
@@ -711,13 +712,13 @@ class ConstantThrust(contract.Problem):
         """
         Solve a free range and longitude at a fixed time guided by the power-limited search.
 
-        The family of this problem is not walked (`smooth_in_range`); the power-limited
-        problem with the same end conditions is searched over revolutions
+        The power-limited problem with the same end conditions is searched over revolutions
         (`revolution_search`), and this problem solved by its stages from the range it
-        returns, the end conditions (the range, the longitude and the time) at
-        PATH_SMOOTHING before the switches are sharpened (`_smooth_end`): the trough of
-        the cost along the range nearest the power-limited optimum. None when a step does
-        not converge (not when the solve is stopped).
+        returns, the end conditions (the longitude and the time) moved at PATH_SMOOTHING with
+        that range held, the revolutions of this problem searched from there at
+        PATH_SMOOTHING, and the switches sharpened with the range found held, then free
+        (`_smooth_end`, `_end_stage`). None when a step does not converge (not when the
+        solve is stopped).
 
         :param guide: the converged power-limited Solution of this spec, or None (solved
             here).
@@ -918,8 +919,9 @@ class ConstantThrust(contract.Problem):
         Solve the end conditions at `_end_smoothing` from the paper's solution, sharpen.
 
         Above solver.smoothing (the guide's route) the range is held at the guide's while
-        the flight time and the longitude move (HELD_RANGE_STAGE), and it is freed only
-        at solver.smoothing (`_free_the_range`): the troughs of the cost along the range
+        the flight time and the longitude move (HELD_RANGE_STAGE), the revolutions are then
+        searched (`_end_stage`), and the range found is freed only at solver.smoothing
+        (`_hold_the_range`): the troughs of the cost along the range
         at PATH_SMOOTHING are not those of the sharp switches (on the GTO data at 70 days
         the range freed at 1e-2 ends on a trough 93 g lighter, docs/benchmarks.md, "The
         guide's end conditions at the path's smoothing").
