@@ -1,17 +1,21 @@
 """
-The seed cases C and F under the real sky (Sun, Moon, shadow), solved by the CLI one process each.
+Seed cases and the GTO-to-GEO transfer under the real sky (Sun, Moon, shadow), by the CLI.
 
-    .venv/bin/python bench/sky_cases.py [--cases C F] [--epochs 2027-03-20T12:00:00 ...]
-        [--skies bodies shadow both] [--log FILE]
+    .venv/bin/python bench/sky_cases.py [--cases C F GTO-min GTO-75] [--epochs ...]
+        [--skies bodies shadow both] [--set KEY=VALUE ...] [--log FILE]
 
-Each case is solved fuel-optimal by `solve --json` with default settings, at each epoch,
-under each sky: `bodies` (the Sun and the Moon), `shadow` (the conical shadow) and `both`;
-`none` is the Keplerian solve the others are compared with. One line per solve: status,
-final mass, time of flight, thrust arcs, eclipse coasts, time in shadow, the certificate
+Each case is solved by `solve --json` with default settings (and the `--set` overrides),
+one process a solve, at each epoch, under each sky: `bodies` (the Sun and the Moon),
+`shadow` (the conical shadow) and `both`; `none` is the solve without them the others are
+compared with. The cases: C and F, fuel-optimal at their fixed ranges; `GTO-min`, the
+GTO-to-GEO transfer of config/transfers/gto_geo_mintime.yaml in minimum time; `GTO-75`,
+config/transfers/gto_geo_fixed_time.yaml fuel-optimal at 75 days; both GTO cases with the
+Earth's J2, revolutions and arrival longitude free. One line per solve: status, final mass,
+time of flight, revolutions, thrust arcs, eclipse coasts, time in shadow, the certificate
 (the Cartesian flight with pyerfa's Sun and Moon and the hard shadow: docs/validation.md),
 wall and compile time, the load average before and after. Set LOWTHRUST_CACHE_DIR to share
 the compiled systems between the processes. Measured in docs/validation.md, "The Earth's
-shadow in the seed cases".
+shadow in the seed cases" and "The GTO-to-GEO transfer under the whole sky".
 """
 
 import argparse
@@ -19,11 +23,17 @@ import json
 
 from certificate_smoothing import solve
 
+J2 = 'central_body.j2=1.08262668e-3'
+"""The Earth's J2 (the value of spec.py's example), for the GTO cases."""
 CASES = {
     'C': ('config/transfers/seed_ot_20rev.yaml', []),
     'F': ('config/transfers/seed_ot_10rev.yaml', []),
+    'GTO-min': ('config/transfers/gto_geo_mintime.yaml', [J2]),
+    'GTO-75': ('config/transfers/gto_geo_fixed_time.yaml', [J2, 'time_of_flight_days=75']),
 }
-"""The seed cases C (20 revolutions, 1.5 N) and F (10 revolutions, 3 N)."""
+"""The seed cases C (20 revolutions, 1.5 N) and F (10 revolutions, 3 N); the GTO-to-GEO
+transfer (1000 kg, 0.45 N, Isp 1500.5 s) with J2 in minimum time and fuel-optimal at 75
+days."""
 SKIES = {
     'none': [],
     'bodies': ['third_body.sun=true', 'third_body.moon=true'],
@@ -45,6 +55,7 @@ def row(name, epoch, sky, summary, wall, loads):
         name, epoch or '-', sky, str(summary.get('status')),
         number(summary.get('final_mass_kg'), '.5f'),
         number(summary.get('time_of_flight_days'), '.5f'),
+        number(summary.get('revolutions'), '.4f'),
         str(summary.get('thrust_arc_count', '-')), str(summary.get('eclipse_count', '-')),
         number(summary.get('time_in_shadow_days'), '.4f'),
         number(certificate.get('max_element_error'), '.2e'),
@@ -66,7 +77,7 @@ def main():
     parser.add_argument('--log', help='append each summary to this JSON-lines file')
     args = parser.parse_args()
     print('case | epoch (UTC) | sky | status | final mass [kg] | time of flight [d] | '
-          'thrust arcs | eclipses | in shadow [d] | certificate | longitude [rad] | '
+          'revolutions | thrust arcs | eclipses | in shadow [d] | certificate | longitude [rad] | '
           'wall [s] | compile [s] | load', flush=True)
     for name in args.cases:
         path, overrides = CASES[name]
