@@ -20,6 +20,7 @@ import uuid
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import domain_coordinator
+from lowthrust_core import limits
 from lowthrust_core.spec import read_yaml, SOLVER_DEFAULTS, SOLVER_LIMITS
 from lowthrust_ros import conversions, parameters
 from nav_msgs.msg import Path
@@ -37,8 +38,10 @@ SOLVER = {f'solver.{key}': SOLVER_DEFAULTS[key]
 """The solver settings that the tests change, at their defaults (parameters persist)."""
 SHORT = {'name': 'ros-test-3rev', 'revolutions': 3.0, 'sample_step_deg': 10.0, **SOLVER}
 """A short power-limited transfer: the default orbits (case A) in 3 revolutions."""
-LONG = {'name': 'ros-test-400rev', 'revolutions': 400.0, 'sample_step_deg': 5.0, **SOLVER}
-"""A long one (about a minute of solving) to measure responsiveness, then cancelled."""
+LONG = {'name': 'ros-test-1000rev', 'revolutions': limits.MAX_REVOLUTIONS, 'sample_step_deg': 5.0,
+        **SOLVER}
+"""A long one (the longest range accepted: 15 s of solving on a quiet machine, 7 s at 400
+revolutions) to measure responsiveness, then cancelled."""
 
 
 def measured(what, value):
@@ -262,7 +265,7 @@ def test_invalid_parameters_are_refused_naming_the_parameter(node):
     assert client.get(['revolutions']) == {'revolutions': 3.0}
 
 
-def get_latencies(client, request_id, seconds=5.0):
+def get_latencies(client, request_id, seconds=2.0):
     """Time get_parameters calls at about 20 Hz for `seconds`; return them sorted [s]."""
     latencies = []
     deadline = time.monotonic() + seconds
@@ -307,9 +310,11 @@ def test_responsive_while_solving_busy_refusal_and_cancel(node, idle_afterwards)
                         round(latencies[-1] * 1e3, 1)))
         if latencies[-1] < 0.1:
             break
-    measured('get_parameters during a 400-rev solve [ms] (n, median, p95, max) per window '
+    measured('get_parameters during a 1000-rev solve [ms] (n, median, p95, max) per window '
              f'(load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)', windows)
     assert windows[-1][3] < 100.0, windows
+    # Three windows of 2 s end well before the solve (15 s quiet, longer under load).
+    assert conversions.status_values(client.status())['state'] == 'solving'
 
     started = time.monotonic()
     busy = client.optimise()
