@@ -755,10 +755,9 @@ class ConstantThrust(contract.Problem):
         held = stage in (HELD_RANGE_STAGE, HELD_SHARPENING_STAGE)
         if stage not in (end_conditions.STAGE, 'sharpen_switches') and not held:
             return self._from_neighbour(run, warm)
-        solver = self.spec.solver
         if held:  # the range held at the point's
             run.start_at(end_conditions.revolutions(Geometry(self.spec), warm[len(COSTATES)]))
-        problem = self._sharpening_problem(run, eps, solver['eps_s'] / solver['smoothing'] ** 2,
+        problem = self._sharpening_problem(run, eps, self._eps_s_scale(),
                                            held)
         z = problem.conditions.join(warm[problem.free], warm[len(COSTATES)],
                                     warm[len(COSTATES) + 1])
@@ -775,7 +774,7 @@ class ConstantThrust(contract.Problem):
         is then continued from it like the path from the fastest transfer (`_follow`).
         """
         solver = self.spec.solver
-        eps_s_scale = solver['eps_s'] / solver['smoothing'] ** 2
+        eps_s_scale = self._eps_s_scale()
         eps, path_eps = solver['final_smoothing'], max(PATH_SMOOTHING, solver['final_smoothing'])
         problem = self._sharpening_problem(run, eps, eps_s_scale)
         conditions = problem.conditions
@@ -818,8 +817,7 @@ class ConstantThrust(contract.Problem):
         :param start: the minimum-time Solution, or the unknowns of a neighbour (solving its
             own flight time at eps).
         """
-        solver = self.spec.solver
-        eps_s_scale = solver['eps_s'] / solver['smoothing'] ** 2
+        eps_s_scale = self._eps_s_scale()
         problem = run.problem(lambda spec: self._end_at(spec, eps, eps_s_scale))
         if isinstance(start, np.ndarray):
             start = problem.conditions.join(start[problem.free], start[len(COSTATES)],
@@ -867,8 +865,7 @@ class ConstantThrust(contract.Problem):
             are labelled HELD_SHARPENING_STAGE.
         :return: (the last result, its shooting function, the smoothing reached).
         """
-        solver = self.spec.solver
-        eps_s_scale = solver['eps_s'] / solver['smoothing'] ** 2
+        eps_s_scale = self._eps_s_scale()
         label = HELD_SHARPENING_STAGE if range_held else 'sharpen_switches'
         while result.converged and eps > target * (1.0 + 1e-9):
             eps = max(target, eps * SHARPENING_FACTOR)
@@ -928,7 +925,7 @@ class ConstantThrust(contract.Problem):
         """
         solver = self.spec.solver
         eps = self._end_smoothing()
-        eps_s_scale = solver['eps_s'] / solver['smoothing'] ** 2
+        eps_s_scale = self._eps_s_scale()
         held = eps > solver['smoothing']
         label = HELD_RANGE_STAGE if held else end_conditions.STAGE
         problem = self._sharpening_problem(run, eps, eps_s_scale, held)
@@ -1006,7 +1003,7 @@ class ConstantThrust(contract.Problem):
                                                 range_held=True)
         if result.converged:
             costates, k_final, l_t = problem.conditions.split(result.z)
-            eps_s_scale = solver['eps_s'] / solver['smoothing'] ** 2
+            eps_s_scale = self._eps_s_scale()
             problem = self._sharpening_problem(run, eps, eps_s_scale)
             z = problem.conditions.join(costates, k_final, l_t)
             try:
